@@ -29,7 +29,7 @@ use crate::sim::geometry::{
     AntennaPath, Atmosphere, ClockModel, LineOfSight, LosSample, SatTrack, GRID_STEP_S,
 };
 use crate::sim::navbits;
-use crate::sim::scenario::{ConstellationSource, NavDataMode, Scenario, ScenarioError};
+use crate::sim::scenario::{CodeFault, ConstellationSource, NavDataMode, Scenario, ScenarioError};
 use crate::sim::synth::{
     code_table, splitmix, CodeTable, Quantiser, SatBlock, SynthTables, CODE_ONE_CHIP,
     MAX_PERIODS_PER_BLOCK,
@@ -126,6 +126,8 @@ pub struct SatelliteModel {
     pub eph: Ephemeris,
     /// Data bits (+1/-1) from `Simulation::nav_start`, one per 20 ms of satellite time.
     pub bits: Vec<i8>,
+    /// Code faults of this satellite (scenario `[[fault]]` tables).
+    pub faults: Vec<CodeFault>,
     code: Box<CodeTable>,
 }
 
@@ -139,6 +141,40 @@ impl SatelliteModel {
         }
         *self.bits.get(k as usize).unwrap_or(&1)
     }
+
+    /// Code delay added by the faults in force at receiver time `t_s`, m.
+    #[inline]
+    pub fn code_fault_m(&self, t_s: f64) -> f64 {
+        self.faults.iter().fold(0.0, |acc, f| acc + f.step_at(t_s))
+    }
+
+    /// The first sample after `from` and before `to` (exclusive bounds on `from`) at which the
+    /// fault delay changes, or `to`.
+    fn next_fault_change(&self, from: i64, to: i64, fs: f64) -> i64 {
+        let mut next = to;
+        for f in &self.faults {
+            let end = f.duration_s.map(|d| f.start_s + d);
+            for b in std::iter::once(f.start_s).chain(end) {
+                let m = first_sample_at_or_after(b, fs);
+                if m > from && m < next {
+                    next = m;
+                }
+            }
+        }
+        next
+    }
+}
+
+/// The first sample index `m` with `m / fs >= t_s` (in the f64 arithmetic the rest uses).
+fn first_sample_at_or_after(t_s: f64, fs: f64) -> i64 {
+    let mut m = (t_s * fs).ceil() as i64;
+    while ((m - 1) as f64 / fs) >= t_s {
+        m -= 1;
+    }
+    while (m as f64 / fs) < t_s {
+        m += 1;
+    }
+    m
 }
 
 /// Everything needed to make the samples and truth of a scenario.
@@ -312,6 +348,18 @@ impl Simulation {
                 mask_deg: sel.elevation_mask_deg,
             });
         }
+        for (i, f) in scenario.fault.iter().enumerate() {
+            if !candidates.iter().any(|c| c.0.prn.0 == f.prn) {
+                let simulated: Vec<u8> = candidates.iter().map(|c| c.0.prn.0).collect();
+                return Err(invalid(
+                    &format!("fault[{i}].prn"),
+                    format!(
+                        "expected one of the simulated satellites {simulated:?}, got PRN {}",
+                        f.prn
+                    ),
+                ));
+            }
+        }
         let nav_start_tow = ((start.tow_s() - NAV_LEAD_S) / SUBFRAME_S).floor() * SUBFRAME_S;
         let nav_start = GpsTime::new(start.week(), nav_start_tow);
         let n_subframes = ((start.seconds_since(nav_start) + scenario.duration_s + 1.0)
@@ -332,6 +380,12 @@ impl Simulation {
                 }
             };
             satellites.push(SatelliteModel {
+                faults: scenario
+                    .fault
+                    .iter()
+                    .filter(|f| f.prn == eph.prn.0)
+                    .cloned()
+                    .collect(),
                 eph,
                 bits,
                 code: code_table(&ca_code(eph.prn)),
@@ -522,14 +576,17 @@ impl Simulation {
         let before = los.eval(t - dt).phase_range_m;
         let after = los.eval(t + dt).phase_range_m;
         let doppler_hz = -(after - before) / (2.0 * dt) / L1_WAVELENGTH_M;
-        let sv = self.sv_time(t, x.pseudorange_m);
+        let code_fault_m = s.code_fault_m(t);
+        let pseudorange_m = x.pseudorange_m + code_fault_m;
+        let sv = self.sv_time(t, pseudorange_m);
         let period = (sv * 1e3).floor();
         let code_phase_chips = (sv * 1e3 - period) * 1023.0;
         SatTruthRow {
             t_rx_s: t,
             prn: s.eph.prn,
             range_m: x.range_m,
-            pseudorange_m: x.pseudorange_m,
+            pseudorange_m,
+            code_fault_m,
             carrier_phase_cycles: x.phase_range_m / L1_WAVELENGTH_M,
             doppler_hz,
             code_phase_chips,
@@ -658,44 +715,81 @@ impl<'a> BlockRenderer<'a> {
         out.fill(Complex32::new(0.0, 0.0));
         let sim = self.sim;
         let fs = sim.scenario.output.sample_rate_hz;
-        let if_hz = sim.scenario.output.if_hz;
         let n = out.len();
-        let t_a = first as f64 / fs;
-        let t_b = (first + n as i64) as f64 / fs;
-        let t_mid = 0.5 * (t_a + t_b);
+        let t_mid = 0.5 * (first as f64 + (first + n as i64) as f64) / fs;
         for (s, tr) in sim.satellites.iter().zip(self.tracks) {
             let amp = sim.amplitude(sim.cn0_at(s.eph.prn, t_mid, tr.elevation_rad(t_mid)));
             if amp == 0.0 {
                 continue;
             }
-            let (pa, phia) = tr.ranges_m(t_a);
-            let (pb, phib) = tr.ranges_m(t_b);
-            let sva = sim.sv_time(t_a, pa) * 1e3;
-            let svb = sim.sv_time(t_b, pb) * 1e3;
-            let period = sva.floor();
-            let chips_a = (sva - period) * 1023.0;
-            let chips_per_sample = (svb - sva) * 1023.0 / n as f64;
-            let cyc_a = if_hz * t_a - phia / L1_WAVELENGTH_M;
-            let cyc_b = if_hz * t_b - phib / L1_WAVELENGTH_M;
-            let cyc_per_sample = (cyc_b - cyc_a) / n as f64;
-            let two32 = 4_294_967_296.0;
-            let mut amplitude = [0.0f32; MAX_PERIODS_PER_BLOCK];
-            for (i, a) in amplitude.iter_mut().enumerate() {
-                *a = amp * s.bit(period as i64 + i as i64) as f32;
+            if s.faults.is_empty() {
+                self.add_signal(s, tr, amp, first, 0.0, out);
+                continue;
             }
-            let p = SatBlock {
-                code_phase_fp: ((chips_a * CODE_ONE_CHIP as f64) as u64)
-                    .min(1023 * CODE_ONE_CHIP - 1),
-                code_step_fp: (chips_per_sample * CODE_ONE_CHIP as f64).round() as u64,
-                carrier_phase_fp: ((cyc_a - cyc_a.floor()) * two32) as u64 as u32,
-                carrier_step_fp: (cyc_per_sample * two32).round() as i64 as u32,
-                amplitude,
-            };
-            sim.tables.add_satellite(&s.code, &p, out);
+            // Split the block where a code fault starts or ends: the step is exact to the
+            // sample.
+            let last = first + n as i64;
+            let mut a = first;
+            while a < last {
+                let b = s.next_fault_change(a, last, fs);
+                let range = (a - first) as usize..(b - first) as usize;
+                self.add_signal(
+                    s,
+                    tr,
+                    amp,
+                    a,
+                    s.code_fault_m(a as f64 / fs),
+                    &mut out[range],
+                );
+                a = b;
+            }
         }
         let noise_first = first.rem_euclid(1 << 62) as u64;
         sim.tables
             .add_noise(self.noise_key, noise_first, self.real, out);
+    }
+
+    /// Add satellite `s` (amplitude `amp`, code delayed by `fault_m`) to `out`, whose first
+    /// sample is sample `first`.
+    fn add_signal(
+        &self,
+        s: &SatelliteModel,
+        tr: &SatTrack,
+        amp: f32,
+        first: i64,
+        fault_m: f64,
+        out: &mut [Complex32],
+    ) {
+        let sim = self.sim;
+        let fs = sim.scenario.output.sample_rate_hz;
+        let if_hz = sim.scenario.output.if_hz;
+        let n = out.len();
+        let t_a = first as f64 / fs;
+        let t_b = (first + n as i64) as f64 / fs;
+        let (pa, phia) = tr.ranges_m(t_a);
+        let (pb, phib) = tr.ranges_m(t_b);
+        let (pa, pb) = (pa + fault_m, pb + fault_m);
+        let sva = sim.sv_time(t_a, pa) * 1e3;
+        let svb = sim.sv_time(t_b, pb) * 1e3;
+        let period = sva.floor();
+        let chips_a = (sva - period) * 1023.0;
+        let chips_per_sample = (svb - sva) * 1023.0 / n as f64;
+        let cyc_a = if_hz * t_a - phia / L1_WAVELENGTH_M;
+        let cyc_b = if_hz * t_b - phib / L1_WAVELENGTH_M;
+        let cyc_per_sample = (cyc_b - cyc_a) / n as f64;
+        let two32 = 4_294_967_296.0;
+        let mut amplitude = [0.0f32; MAX_PERIODS_PER_BLOCK];
+        for (i, a) in amplitude.iter_mut().enumerate() {
+            *a = amp * s.bit(period as i64 + i as i64) as f32;
+        }
+        let p = SatBlock {
+            code_phase_fp: ((chips_a * CODE_ONE_CHIP as f64) as u64).min(1023 * CODE_ONE_CHIP - 1),
+            code_step_fp: (chips_per_sample * CODE_ONE_CHIP as f64).round() as u64,
+            carrier_phase_fp: ((cyc_a - cyc_a.floor()) * two32) as u64 as u32,
+            carrier_step_fp: (cyc_per_sample * two32).round() as i64 as u32,
+            amplitude,
+        };
+        sim.tables.add_satellite(&s.code, &p, out);
     }
 
     /// Quantised samples starting at sample `first`.

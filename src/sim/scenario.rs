@@ -52,6 +52,12 @@
 //! iono = true                     # Klobuchar (code delay, carrier advance)
 //! tropo = true                    # standard troposphere
 //!
+//! [[fault]]                       # optional, any number: a satellite-side code anomaly
+//! prn = 7                         # the satellite (must be one of the simulated ones)
+//! start_s = 20.0                  # from this receiver time, s ...
+//! # duration_s = 5.0              # ... for this long (default: to the end)
+//! pseudorange_step_m = 50.0       # code delay step, m (carrier phase untouched)
+//!
 //! [[receiver]]                    # one or more; each gets its own clock and noise
 //! name = "rx"
 //! [receiver.trajectory]           # see sim::trajectory (static, segments, circle, ...)
@@ -334,6 +340,41 @@ pub enum NavDataMode {
     Pilot,
 }
 
+/// A satellite-side code anomaly: the code of `prn` is delayed by `pseudorange_step_m` from
+/// receiver time `start_s` (for `duration_s`, or to the end). Only the code (pseudorange and
+/// code phase) moves; the carrier phase and Doppler are untouched, as for a satellite code
+/// clock fault that the navigation message does not describe (the case RAIM must catch). Every
+/// antenna and receiver of the scenario sees it. The step takes effect at the first sample at
+/// or after `start_s`; the satellite truth's `pseudorange_m` and `code_phase_chips` include it,
+/// and its `code_fault_m` column gives the step in force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CodeFault {
+    pub prn: u8,
+    /// Receiver-clock time of the step, s after the first sample.
+    pub start_s: f64,
+    /// Length of the fault, s (absent: to the end of the scenario).
+    #[serde(default)]
+    pub duration_s: Option<f64>,
+    /// Added code delay, m (positive: longer pseudorange).
+    pub pseudorange_step_m: f64,
+}
+
+/// Largest code fault accepted, m (a few chips beyond any RAIM case; 1 ms of code is 300 km).
+pub const MAX_CODE_FAULT_M: f64 = 10_000.0;
+
+impl CodeFault {
+    /// The step in force at receiver time `t_s`, m.
+    pub fn step_at(&self, t_s: f64) -> f64 {
+        let end = self.start_s + self.duration_s.unwrap_or(f64::INFINITY);
+        if t_s >= self.start_s && t_s < end {
+            self.pseudorange_step_m
+        } else {
+            0.0
+        }
+    }
+}
+
 /// One antenna of a receiver: its phase centre in the body frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -421,6 +462,9 @@ pub struct Scenario {
     pub cn0: Cn0Config,
     #[serde(default)]
     pub atmosphere: AtmosphereConfig,
+    /// Satellite code faults (`[[fault]]` tables).
+    #[serde(default)]
+    pub fault: Vec<CodeFault>,
     pub receiver: Vec<ReceiverConfig>,
     #[serde(default)]
     pub truth: TruthConfig,
@@ -615,7 +659,7 @@ impl Scenario {
         }
         let check_prns = |field: &str, prns: &[u8]| -> Result<(), ScenarioError> {
             match prns.iter().find(|p| !(1..=32).contains(*p)) {
-                Some(p) => Err(self.invalid(field, format!("PRN {p} is outside 1..=32"))),
+                Some(p) => Err(self.invalid(field, format!("expected PRNs in 1..=32, got {p}"))),
                 None => Ok(()),
             }
         };
@@ -663,6 +707,30 @@ impl Scenario {
                 );
             }
             check_prns("cn0.fade.prns", &f.prns)?;
+        }
+        for (i, f) in self.fault.iter().enumerate() {
+            check_prns(&format!("fault[{i}].prn"), &[f.prn])?;
+            if !(f.start_s.is_finite() && f.start_s >= 0.0) {
+                return Err(self.invalid(
+                    &format!("fault[{i}].start_s"),
+                    format!("expected a finite start_s >= 0 s, got {}", f.start_s),
+                ));
+            }
+            if let Some(d) = f.duration_s {
+                if !(d.is_finite() && d > 0.0) {
+                    return Err(self.invalid(
+                        &format!("fault[{i}].duration_s"),
+                        format!("expected duration_s > 0 s, got {d}"),
+                    ));
+                }
+            }
+            let m = f.pseudorange_step_m;
+            if !(m.is_finite() && m.abs() <= MAX_CODE_FAULT_M) {
+                return Err(self.invalid(
+                    &format!("fault[{i}].pseudorange_step_m"),
+                    format!("expected |pseudorange_step_m| <= {MAX_CODE_FAULT_M} m, got {m}"),
+                ));
+            }
         }
         if self.receiver.is_empty() {
             return Err(self.invalid("receiver", "at least one [[receiver]] is needed"));
@@ -755,6 +823,7 @@ impl Scenario {
             satellites: SatelliteSelection::default(),
             cn0: Cn0Config::default(),
             atmosphere: AtmosphereConfig::default(),
+            fault: Vec::new(),
             receiver: vec![ReceiverConfig {
                 name: "rx".into(),
                 trajectory: TrajectoryConfig::Static(StaticConfig {
@@ -881,6 +950,46 @@ lon_deg = 139.0
         });
         assert_eq!(c.dbhz_at(3, 15.0, 1.0), None);
         assert!(c.dbhz_at(3, 20.0, 1.0).is_some());
+    }
+
+    #[test]
+    fn code_faults_parse_and_validate() {
+        let text = MINIMAL.replace(
+            "[[receiver]]",
+            "[[fault]]\nprn = 7\nstart_s = 20.0\npseudorange_step_m = 50.0\n\
+             [[fault]]\nprn = 9\nstart_s = 1.0\nduration_s = 2.0\npseudorange_step_m = -5.0\n\
+             [[receiver]]",
+        );
+        let s = parse(&text).unwrap();
+        assert_eq!(s.fault.len(), 2);
+        let f = &s.fault[0];
+        assert_eq!((f.prn, f.start_s, f.pseudorange_step_m), (7, 20.0, 50.0));
+        assert_eq!(f.step_at(19.999), 0.0);
+        assert_eq!(f.step_at(20.0), 50.0);
+        assert_eq!(f.step_at(1e6), 50.0);
+        let g = &s.fault[1];
+        assert_eq!(
+            [g.step_at(0.5), g.step_at(1.5), g.step_at(3.0)],
+            [0.0, -5.0, 0.0]
+        );
+        // Unknown key: named with its line.
+        let bad = text.replace("start_s = 20.0", "start_s = 20.0\nstep_m = 1.0");
+        let e = parse(&bad).unwrap_err().to_string();
+        assert!(e.contains("step_m") && e.contains("line 12,"), "{e}");
+        // Out-of-range values name the field.
+        for (from, to, field) in [
+            ("prn = 7", "prn = 40", "fault[0].prn"),
+            ("start_s = 20.0", "start_s = -1.0", "fault[0].start_s"),
+            (
+                "duration_s = 2.0",
+                "duration_s = 0.0",
+                "fault[1].duration_s",
+            ),
+            ("= 50.0", "= 1e9", "fault[0].pseudorange_step_m"),
+        ] {
+            let e = parse(&text.replace(from, to)).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains("expected"), "{e}");
+        }
     }
 
     #[test]

@@ -10,8 +10,8 @@
 //! - `tow_rx_s`: the same instant as a GPS time of week read on the receiver clock.
 //! - `range_m`: geometric range (antenna at reception, satellite at transmission, Sagnac).
 //! - `pseudorange_m` = c (t_rx - t_sv): receiver clock reading at reception minus the satellite
-//!   clock reading at transmission; equals range + c (dt_rx - dt_sv) + iono + tropo. A perfect
-//!   receiver measures exactly this.
+//!   clock reading at transmission; equals range + c (dt_rx - dt_sv) + iono + tropo
+//!   + code_fault. A perfect receiver measures exactly this.
 //! - `carrier_phase_cycles` = (range + c (dt_rx - dt_sv) - iono + tropo) / lambda_L1 (RINEX
 //!   sign, zero integer ambiguity); `doppler_hz` = -d(carrier_phase_cycles)/d(t_rx).
 //! - `code_phase_chips`: C/A code phase of the signal arriving at t_rx, in [0, 1023).
@@ -19,6 +19,9 @@
 //! - `data_bit`: the LNAV bit (+1/-1) being received at t_rx.
 //! - `sat_clock_s` (dt_sv, L1 C/A incl. relativistic and TGD), `rx_clock_s` (dt_rx).
 //! - `sat_x_m..`: satellite position at transmission in the ECEF frame of reception.
+//! - `code_fault_m`: the satellite code fault in force (scenario `[[fault]]`, a code delay
+//!   with the carrier untouched), included in `pseudorange_m` and `code_phase_chips`; 0 when
+//!   none. The carrier phase does not contain it, so code minus carrier shows the step.
 //!
 //! Receiver truth (`*_truth.csv`): true GPS time since the start `t_s`, `tow_s`, the body
 //! origin's ECEF position, velocity, acceleration, roll/pitch/heading relative to local NED,
@@ -55,7 +58,10 @@ pub struct SatTruthRow {
     pub t_rx_s: f64,
     pub prn: Prn,
     pub range_m: f64,
+    /// Includes `code_fault_m`.
     pub pseudorange_m: f64,
+    /// Satellite code fault in force (scenario `[[fault]]`), m; 0 without one.
+    pub code_fault_m: f64,
     pub carrier_phase_cycles: f64,
     pub doppler_hz: f64,
     pub code_phase_chips: f64,
@@ -160,13 +166,13 @@ pub fn write_satellite_csv(
         w,
         "t_rx_s,tow_rx_s,prn,range_m,pseudorange_m,carrier_phase_cycles,doppler_hz,\
          code_phase_chips,elevation_deg,azimuth_deg,cn0_dbhz,signal_on,iono_m,tropo_m,\
-         sat_clock_s,rx_clock_s,data_bit,tow_tx_s,sat_x_m,sat_y_m,sat_z_m"
+         sat_clock_s,rx_clock_s,data_bit,tow_tx_s,sat_x_m,sat_y_m,sat_z_m,code_fault_m"
     )?;
     for r in rows {
         let s = r.sat_position.xyz_m;
         writeln!(
             w,
-            "{:.6},{:.9},{},{:.4},{:.4},{:.4},{:.4},{:.5},{:.4},{:.4},{:.2},{},{:.4},{:.4},{:.12e},{:.12e},{},{:.12},{:.4},{:.4},{:.4}",
+            "{:.6},{:.9},{},{:.4},{:.4},{:.4},{:.4},{:.5},{:.4},{:.4},{:.2},{},{:.4},{:.4},{:.12e},{:.12e},{},{:.12},{:.4},{:.4},{:.4},{:.4}",
             r.t_rx_s,
             start.add_seconds(r.t_rx_s).tow_s(),
             r.prn.0,
@@ -187,7 +193,8 @@ pub fn write_satellite_csv(
             r.t_tx.tow_s(),
             s.x,
             s.y,
-            s.z
+            s.z,
+            r.code_fault_m
         )?;
     }
     w.flush().map_err(|e| io_err(path, e))
