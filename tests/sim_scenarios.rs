@@ -26,6 +26,7 @@ fn shipped_scenarios_build() {
         "outage",
         "rtk_baseline",
         "dual_antenna",
+        "static12",
     ];
     for name in names {
         let path = scenarios_dir().join(format!("{name}.toml"));
@@ -37,6 +38,10 @@ fn shipped_scenarios_build() {
             sim.satellites.len()
         );
     }
+    // The many-satellite speed case.
+    let sc = Scenario::from_file(&scenarios_dir().join("static12.toml")).unwrap();
+    let n = Simulation::new(&sc).unwrap().satellites.len();
+    assert!((11..=12).contains(&n), "static12: {n} satellites");
 }
 
 /// A valid scenario with `edit` applied to its text, parsed as file `bad.toml`.
