@@ -7,6 +7,8 @@ use gnssrx::signal::Prn;
 use gnssrx::testkit::shared_testdata;
 use gnssrx::time::{CalendarTime, GpsTime};
 
+mod rtklib;
+
 #[test]
 fn gsi_rover_rinex2() {
     let Some(path) = shared_testdata("rinex/gsi/07590920.05o") else {
@@ -114,19 +116,21 @@ fn gsi_through_the_rinex305_writer_and_back() {
 
 /// Independent reader: RTKLIB's `rnx2rtkp` solves the file written by gnssrx exactly as it
 /// solves the original RINEX 2.10 file (measured: identical positions at all 115 epochs).
-/// Needs RTKLIB on PATH (Debian: `apt-get install rtklib`), hence ignored by default; run with
-/// `cargo test --test pvt_obs_files -- --ignored`.
+/// Needs RTKLIB on PATH (Debian: `apt-get install rtklib`, which `.ci/run` does); under CI a
+/// missing tool fails the test.
 #[test]
-#[ignore = "needs RTKLIB's rnx2rtkp on PATH (apt-get install rtklib)"]
 fn rtklib_reads_the_rinex305_writer_output() {
     use gnssrx::io::rinex::obs::{write_obs_v305, ObsWriterHeader};
+    let Some(exe) = rtklib::tool("rnx2rtkp") else {
+        return;
+    };
     let (Some(obs), Some(nav)) = (
         shared_testdata("rinex/gsi/07590920.05o"),
         shared_testdata("rinex/gsi/07590920.05n"),
     ) else {
         return;
     };
-    let dir = std::env::temp_dir().join(format!("gnssrx_rtklib_obs_{}", std::process::id()));
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("pvt_obs_files_rtklib");
     std::fs::create_dir_all(&dir).unwrap();
     let f = read_obs(&obs).unwrap();
     let written = dir.join("0759.obs");
@@ -137,35 +141,13 @@ fn rtklib_reads_the_rinex305_writer_output() {
         ..Default::default()
     };
     write_obs_v305(&written, &header, &f.epochs).unwrap();
-    let conf = dir.join("spp.conf");
-    std::fs::write(
-        &conf,
-        "pos1-posmode=single\npos1-elmask=15\npos1-ionoopt=brdc\npos1-tropopt=saas\n\
-         pos1-navsys=1\nout-solformat=xyz\nout-timeform=tow\n",
-    )
-    .unwrap();
-    let run = |input: &std::path::Path, out: &std::path::Path| {
-        let status = std::process::Command::new("rnx2rtkp")
-            .arg("-k")
-            .arg(&conf)
-            .arg(input)
-            .arg(&nav)
-            .arg("-o")
-            .arg(out)
-            .output()
-            .expect("rnx2rtkp on PATH")
-            .status;
-        assert!(status.success());
-        std::fs::read_to_string(out)
-            .unwrap()
-            .lines()
-            .filter(|l| !l.starts_with('%'))
-            .map(|l| l.split_whitespace().take(5).collect::<Vec<_>>().join(" "))
-            .collect::<Vec<_>>()
-    };
-    let original = run(&obs, &dir.join("orig.pos"));
-    let ours = run(&written, &dir.join("ours.pos"));
+    let original = rtklib::rnx2rtkp_spp(&exe, &obs, &nav, 15.0, &dir.join("orig"));
+    let ours = rtklib::rnx2rtkp_spp(&exe, &written, &nav, 15.0, &dir.join("ours"));
     assert_eq!(original.len(), 115);
-    assert_eq!(original, ours);
-    std::fs::remove_dir_all(&dir).ok();
+    assert_eq!(original.len(), ours.len());
+    for (a, b) in original.iter().zip(&ours) {
+        assert_eq!((a.week, a.tow_s), (b.week, b.tow_s));
+        assert_eq!(a.ecef_m, b.ecef_m, "at {} s", a.tow_s);
+        assert_eq!(a.satellites, b.satellites, "at {} s", a.tow_s);
+    }
 }
