@@ -12,18 +12,17 @@
 
 use crate::cli::acquire::parse_prn_list;
 use crate::cli::solve::{
-    reference_from_args, solution_stats, write_pvt_csv, ArgError, OnOff, RaimCounts,
-    SummaryPosition, TropoArg,
+    reference_from_args, ArgError, OnOff, PvtCsvWriter, RaimCounts, SummaryPosition, TropoArg,
 };
 use crate::cli::source_args::SourceArgs;
 use crate::cli::{print_json, CliError, Outcome};
 use crate::frames::{Ecef, Position, Vector};
 use crate::io::rinex::nav::{write_nav, NavFile};
-use crate::io::rinex::obs::{write_obs_v305, ObsWriterHeader};
+use crate::io::rinex::obs::{format_obs_v305, ObsWriterHeader};
 use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
-use crate::pvt::stats::{from_enu_errors, AccuracyStats, StatsReference};
-use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, TropoModel};
+use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
+use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
 use crate::receiver::{ReceiverConfig, ReceiverSink, RunReport, SolutionKind};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
@@ -34,12 +33,15 @@ use crate::time::{CalendarTime, GpsTime};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// GPS - UTC used for NMEA/GPX/KML time stamps until a decoded UTC page says otherwise.
 const DEFAULT_LEAP_SECONDS: i32 = 18;
+/// Most points kept for each plot series; longer runs are thinned evenly (memory stays bounded
+/// whatever the file length).
+const MAX_PLOT_POINTS: usize = 4096;
 
 /// Tracking architecture. Vector and ultra-tight modes arrive with the deep-integration work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -153,12 +155,126 @@ pub fn process_cpu_s() -> Option<f64> {
     Some((utime + stime) / 100.0)
 }
 
-/// What `process` collects from the receiver while it runs.
+/// A series thinned to at most `cap` items: every `stride`-th item is kept; when the series
+/// is full every second item is dropped and the stride doubles.
+struct Decimated<T> {
+    items: Vec<T>,
+    stride: u64,
+    seen: u64,
+    cap: usize,
+}
+
+impl<T> Decimated<T> {
+    fn new(cap: usize) -> Decimated<T> {
+        Decimated {
+            items: Vec::new(),
+            stride: 1,
+            seen: 0,
+            cap: cap.max(2),
+        }
+    }
+
+    fn push(&mut self, item: T) {
+        if self.seen % self.stride == 0 {
+            self.items.push(item);
+            if self.items.len() >= self.cap {
+                let mut k = 0usize;
+                self.items.retain(|_| {
+                    k += 1;
+                    k % 2 == 1
+                });
+                self.stride *= 2;
+            }
+        }
+        self.seen += 1;
+    }
+}
+
+/// What the statistics and plots need of one solution.
+#[derive(Debug, Clone, Copy)]
+struct Fix {
+    t: GpsTime,
+    position: Position<Ecef>,
+    velocity_m_s: Option<Vector<Ecef>>,
+    raim: RaimStatus,
+}
+
+impl Fix {
+    fn of(s: &PvtSolution) -> Fix {
+        Fix {
+            t: s.t,
+            position: s.position,
+            velocity_m_s: s.velocity_m_s,
+            raim: s.raim,
+        }
+    }
+}
+
+/// `obs.rnx` written as epochs arrive: the header goes out with the first epoch, and its
+/// fixed-width `APPROX POSITION XYZ` line is rewritten in place at the end (the last fix).
+struct ObsStream {
+    file: BufWriter<File>,
+    header: ObsWriterHeader,
+    /// Byte offset of the `APPROX POSITION XYZ` line, once the header is written.
+    position_line_at: Option<u64>,
+}
+
+/// Byte range of the header line labelled `label` in `text`.
+fn header_line_range(text: &str, label: &str) -> std::ops::Range<usize> {
+    let at = text.find(label).unwrap_or(0);
+    let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let end = text[at..].find('\n').map_or(text.len(), |i| at + i + 1);
+    start..end
+}
+
+impl ObsStream {
+    fn write_epoch(&mut self, epoch: &ObservationEpoch) -> std::io::Result<()> {
+        let text = format_obs_v305(&self.header, std::slice::from_ref(epoch));
+        match self.position_line_at {
+            None => {
+                let line = header_line_range(&text, "APPROX POSITION XYZ");
+                self.file.write_all(text.as_bytes())?;
+                self.position_line_at = Some(line.start as u64);
+            }
+            Some(_) => {
+                let body = header_line_range(&text, "END OF HEADER").end;
+                self.file.write_all(&text.as_bytes()[body..])?;
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(mut self, approx: Option<Position<Ecef>>) -> std::io::Result<()> {
+        self.header.approx_position = approx;
+        let header = format_obs_v305(&self.header, &[]);
+        match self.position_line_at {
+            None => self.file.write_all(header.as_bytes())?,
+            Some(at) => {
+                let line = &header[header_line_range(&header, "APPROX POSITION XYZ")];
+                self.file.flush()?;
+                let f = self.file.get_mut();
+                f.seek(SeekFrom::Start(at))?;
+                f.write_all(line.as_bytes())?;
+            }
+        }
+        self.file.flush()
+    }
+}
+
+/// What `process` collects from the receiver while it runs. Every file is streamed to disk as
+/// the epochs come; only what the statistics need (one [`Fix`] per solution) and thinned plot
+/// series stay in memory.
 struct Collector {
-    epochs: Vec<ObservationEpoch>,
-    raw: Vec<PvtSolution>,
-    smoothed: Vec<PvtSolution>,
+    obs: ObsStream,
+    csv: PvtCsvWriter<BufWriter<File>>,
+    raw: Vec<Fix>,
+    smoothed: Vec<Fix>,
     primary: SolutionKind,
+    last_primary: Option<PvtSolution>,
+    raim: RaimCounts,
+    /// Plot series (with `--plot`): primary solutions and observation epochs, thinned.
+    plot_sols: Option<Decimated<PvtSolution>>,
+    plot_epochs: Option<Decimated<ObservationEpoch>>,
     nmea: NmeaWriter<BufWriter<File>>,
     gpx: GpxWriter<BufWriter<File>>,
     kml: KmlWriter<BufWriter<File>>,
@@ -166,28 +282,55 @@ struct Collector {
     progress: Option<indicatif::ProgressBar>,
 }
 
+impl Collector {
+    fn fail(&mut self, file: &str, e: impl std::fmt::Display) {
+        if self.write_error.is_none() {
+            self.write_error = Some(format!("{file}: {e}"));
+        }
+    }
+}
+
 impl ReceiverSink for Collector {
     fn observation(&mut self, epoch: &ObservationEpoch) {
         if let (Some(pb), Some(s)) = (&self.progress, epoch.sample) {
             pb.set_position(s.0);
         }
-        self.epochs.push(epoch.clone());
+        if self.write_error.is_none() {
+            if let Err(e) = self.obs.write_epoch(epoch) {
+                self.fail("obs.rnx", e);
+            }
+        }
+        if let Some(p) = self.plot_epochs.as_mut() {
+            p.push(epoch.clone());
+        }
     }
 
     fn solution(&mut self, kind: SolutionKind, sol: &PvtSolution, epoch: &ObservationEpoch) {
-        if kind == self.primary && self.write_error.is_none() {
-            let r = self
-                .nmea
-                .write_epoch(sol, Some(epoch))
-                .and_then(|_| self.gpx.write_point(sol))
-                .and_then(|_| self.kml.write_point(sol));
-            if let Err(e) = r {
-                self.write_error = Some(e.to_string());
+        if self.write_error.is_none() {
+            if let Err(e) = self.csv.write_row(kind, sol) {
+                self.fail("pvt.csv", e);
             }
         }
+        if kind == self.primary {
+            if self.write_error.is_none() {
+                let r = self
+                    .nmea
+                    .write_epoch(sol, Some(epoch))
+                    .and_then(|_| self.gpx.write_point(sol))
+                    .and_then(|_| self.kml.write_point(sol));
+                if let Err(e) = r {
+                    self.fail("pvt.nmea/gpx/kml", e);
+                }
+            }
+            self.raim.add(sol.raim);
+            if let Some(p) = self.plot_sols.as_mut() {
+                p.push(sol.clone());
+            }
+            self.last_primary = Some(sol.clone());
+        }
         match kind {
-            SolutionKind::Raw => self.raw.push(sol.clone()),
-            SolutionKind::Smoothed => self.smoothed.push(sol.clone()),
+            SolutionKind::Raw => self.raw.push(Fix::of(sol)),
+            SolutionKind::Smoothed => self.smoothed.push(Fix::of(sol)),
         }
     }
 }
@@ -289,15 +432,12 @@ impl ProcessSummary {
     }
 }
 
-/// Statistics of `sols` against per-epoch truth (moving or static receivers).
-fn truth_stats(sols: &[PvtSolution], truth: &[ReceiverTruthRow]) -> Option<AccuracyStats> {
+/// Statistics of `fixes` against per-epoch truth (moving or static receivers).
+fn truth_stats(fixes: &[Fix], truth: &[ReceiverTruthRow]) -> Option<AccuracyStats> {
     let mut enu = Vec::new();
     let mut vel = Vec::new();
     let mut first: Option<Position<Ecef>> = None;
-    for s in sols
-        .iter()
-        .filter(|s| s.raim != crate::pvt::RaimStatus::Failed)
-    {
+    for s in fixes.iter().filter(|s| s.raim != RaimStatus::Failed) {
         let Some((p, v)) = truth_at(truth, s.t) else {
             continue;
         };
@@ -311,15 +451,17 @@ fn truth_stats(sols: &[PvtSolution], truth: &[ReceiverTruthRow]) -> Option<Accur
 }
 
 fn stats_for(
-    sols: &[PvtSolution],
+    fixes: &[Fix],
     truth: Option<&[ReceiverTruthRow]>,
     reference: StatsReference,
 ) -> Option<AccuracyStats> {
     match truth {
-        Some(t) => truth_stats(sols, t),
+        Some(t) => truth_stats(fixes, t),
         None => {
-            let refs: Vec<&PvtSolution> = sols.iter().collect();
-            solution_stats(&refs, reference)
+            let good = || fixes.iter().filter(|s| s.raim != RaimStatus::Failed);
+            let pos: Vec<Position<Ecef>> = good().map(|s| s.position).collect();
+            let vel: Vec<Vector<Ecef>> = good().filter_map(|s| s.velocity_m_s).collect();
+            accuracy(&pos, reference, &vel)
         }
     }
 }
@@ -400,8 +542,21 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             );
             pb
         });
+    let header = ObsWriterHeader {
+        marker_name: name.clone(),
+        date: rinex_creation_date(),
+        interval_s: Some(args.obs_interval_ms as f64 * 1e-3),
+        ..Default::default()
+    };
+    let csv_path = path_of("pvt.csv");
     let mut sink = Collector {
-        epochs: Vec::new(),
+        obs: ObsStream {
+            file: create(&path_of("obs.rnx"))?,
+            header,
+            position_line_at: None,
+        },
+        csv: PvtCsvWriter::new(create(&csv_path)?)
+            .map_err(|e| format!("{}: {e}", csv_path.display()))?,
         raw: Vec::new(),
         smoothed: Vec::new(),
         primary: if cfg.smoothing.is_some() {
@@ -409,6 +564,10 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         } else {
             SolutionKind::Raw
         },
+        last_primary: None,
+        raim: RaimCounts::default(),
+        plot_sols: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
+        plot_epochs: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
         nmea: NmeaWriter::new(create(&path_of("pvt.nmea"))?, leap),
         gpx: GpxWriter::new(create(&path_of("pvt.gpx"))?, &name, leap)?,
         kml: KmlWriter::new(create(&path_of("pvt.kml"))?, &name, leap)?,
@@ -420,10 +579,15 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         pb.finish_and_clear();
     }
     let Collector {
-        epochs,
+        obs,
+        csv,
         raw,
         smoothed,
         primary,
+        last_primary,
+        raim,
+        plot_sols,
+        plot_epochs,
         nmea,
         gpx,
         kml,
@@ -431,7 +595,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         ..
     } = sink;
     if let Some(e) = write_error {
-        return Err(e.into());
+        return Err(format!("{}: {e}", args.out.display()).into());
     }
     nmea.finish()?;
     gpx.finish()?;
@@ -440,29 +604,18 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         .iter()
         .map(|f| path_of(f).display().to_string())
         .collect();
-
-    let primary_sols = if primary == SolutionKind::Smoothed {
+    csv.finish()
+        .map_err(|e| format!("{}: {e}", csv_path.display()))?;
+    files.push(csv_path.display().to_string());
+    let obs_path = path_of("obs.rnx");
+    obs.finish(last_primary.as_ref().map(|s| s.position))
+        .map_err(|e| format!("{}: {e}", obs_path.display()))?;
+    files.push(obs_path.display().to_string());
+    let primary_fixes = if primary == SolutionKind::Smoothed {
         &smoothed
     } else {
         &raw
     };
-    let mut rows: Vec<(SolutionKind, &PvtSolution)> =
-        raw.iter().map(|s| (SolutionKind::Raw, s)).collect();
-    rows.extend(smoothed.iter().map(|s| (SolutionKind::Smoothed, s)));
-    let csv = path_of("pvt.csv");
-    write_pvt_csv(&csv, &rows).map_err(|e| format!("{}: {e}", csv.display()))?;
-    files.push(csv.display().to_string());
-
-    let obs_path = path_of("obs.rnx");
-    let header = ObsWriterHeader {
-        marker_name: name.clone(),
-        date: rinex_creation_date(),
-        approx_position: primary_sols.last().map(|s| s.position),
-        interval_s: Some(args.obs_interval_ms as f64 * 1e-3),
-        ..Default::default()
-    };
-    write_obs_v305(&obs_path, &header, &epochs)?;
-    files.push(obs_path.display().to_string());
     if !report.decoded.is_empty() {
         let nav_path = path_of("nav.rnx");
         let nav = NavFile {
@@ -476,13 +629,14 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     }
 
     let truth_rows = truth.as_deref();
-    let stats = stats_for(primary_sols, truth_rows, reference);
+    let stats = stats_for(primary_fixes, truth_rows, reference);
     let stats_raw = stats_for(&raw, truth_rows, reference);
-    if args.plot {
+    if let (Some(sols), Some(epochs)) = (plot_sols, plot_epochs) {
         files.extend(draw_plots(
             &args.out,
-            primary_sols,
-            &epochs,
+            primary_fixes,
+            &sols.items,
+            &epochs.items,
             stats.as_ref(),
             truth_rows,
         )?);
@@ -531,13 +685,13 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         },
         epochs: report.epochs,
         ttff_s: report.ttff_s,
-        fixes: primary_sols.len(),
+        fixes: primary_fixes.len(),
         fixes_raw: raw.len(),
         solution: primary,
-        position: primary_sols
-            .last()
+        position: last_primary
+            .as_ref()
             .map(|s| SummaryPosition::of(&s.position)),
-        raim: RaimCounts::of(primary_sols.iter()),
+        raim,
         stats,
         stats_raw,
         ephemerides_decoded: report.decoded.len(),
@@ -561,20 +715,22 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     Ok((outcome, summary))
 }
 
+/// The PNG plots: errors of every fix; sky, DOP and C/N0 from the thinned series.
 fn draw_plots(
     dir: &Path,
+    fixes: &[Fix],
     sols: &[PvtSolution],
     epochs: &[ObservationEpoch],
     stats: Option<&AccuracyStats>,
     truth: Option<&[ReceiverTruthRow]>,
 ) -> Result<Vec<String>, CliError> {
     let mut out: Vec<PathBuf> = Vec::new();
-    let (Some(first), Some(stats)) = (sols.first(), stats) else {
+    let (Some(first), Some(stats)) = (fixes.first(), stats) else {
         return Ok(Vec::new());
     };
     let t0 = first.t;
     let errors: Vec<pvt_plots::EnuError> = match truth {
-        Some(t) => sols
+        Some(t) => fixes
             .iter()
             .filter_map(|s| {
                 let (p, _) = truth_at(t, s.t)?;
@@ -587,7 +743,18 @@ fn draw_plots(
             .collect(),
         None => {
             let r = stats.reference_ecef_m;
-            pvt_plots::enu_errors(sols, &Position::new(r[0], r[1], r[2]), t0)
+            let reference = Position::<Ecef>::new(r[0], r[1], r[2]);
+            let rot = reference.enu_rotation();
+            fixes
+                .iter()
+                .map(|s| {
+                    let e = rot * (s.position.xyz_m - reference.xyz_m);
+                    pvt_plots::EnuError {
+                        t_s: s.t.seconds_since(t0),
+                        enu_m: [e.x, e.y, e.z],
+                    }
+                })
+                .collect()
         }
     };
     let p = dir.join("scatter.png");
@@ -681,4 +848,68 @@ pub fn run(args: ProcessArgs) -> Result<Outcome, CliError> {
         print_json(&summary)?;
     }
     Ok(outcome)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observables::SatObservation;
+    use crate::signal::Prn;
+
+    #[test]
+    fn decimated_series_stays_bounded_and_evenly_spaced() {
+        let mut d = Decimated::new(8);
+        for k in 0..1000u64 {
+            d.push(k);
+        }
+        assert!(d.items.len() < 8);
+        let step = d.items[1] - d.items[0];
+        assert_eq!(step, d.stride);
+        assert!(d.items.windows(2).all(|w| w[1] - w[0] == step));
+        assert_eq!(d.items[0], 0);
+    }
+
+    #[test]
+    fn streamed_obs_file_equals_the_whole_file_rendered_at_once() {
+        let t0 = GpsTime::new(2190, 518_772.306);
+        let epochs: Vec<ObservationEpoch> = (0..3)
+            .map(|k| ObservationEpoch {
+                t_rx: t0.add_seconds(0.1 * k as f64),
+                sample: None,
+                sats: vec![SatObservation {
+                    prn: Prn(7),
+                    pseudorange_m: 2.2e7 + k as f64,
+                    carrier_phase_cycles: Some(-1000.25 * k as f64),
+                    doppler_hz: Some(1500.5),
+                    cn0_dbhz: Some(44.0),
+                    lli: u8::from(k == 1),
+                }],
+            })
+            .collect();
+        let header = ObsWriterHeader {
+            marker_name: "rx".into(),
+            interval_s: Some(0.1),
+            ..Default::default()
+        };
+        let position = Position::<Ecef>::new(-3959694.6649, 3350112.6228, 3699521.7917);
+        let path = std::env::temp_dir().join(format!("gnssrx_obs_stream_{}", std::process::id()));
+        let mut stream = ObsStream {
+            file: create(&path).unwrap(),
+            header: header.clone(),
+            position_line_at: None,
+        };
+        for e in &epochs {
+            stream.write_epoch(e).unwrap();
+        }
+        stream.finish(Some(position)).unwrap();
+        let whole = format_obs_v305(
+            &ObsWriterHeader {
+                approx_position: Some(position),
+                ..header
+            },
+            &epochs,
+        );
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), whole);
+        std::fs::remove_file(&path).ok();
+    }
 }

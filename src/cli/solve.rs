@@ -152,15 +152,33 @@ sats_used,raim,solution";
 
 /// Write `pvt.csv` rows for `(kind, solution)` pairs (empty velocity fields when unknown).
 pub fn write_pvt_csv(path: &Path, rows: &[(SolutionKind, &PvtSolution)]) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "{PVT_CSV_HEADER}")?;
+    let mut w = PvtCsvWriter::new(std::io::BufWriter::new(std::fs::File::create(path)?))?;
     for (kind, s) in rows {
+        w.write_row(*kind, s)?;
+    }
+    w.finish().map(drop)
+}
+
+/// `pvt.csv` written row by row as solutions arrive (the header first).
+pub struct PvtCsvWriter<W: Write> {
+    w: W,
+}
+
+impl<W: Write> PvtCsvWriter<W> {
+    /// Start the file: writes the header line.
+    pub fn new(mut w: W) -> std::io::Result<PvtCsvWriter<W>> {
+        writeln!(w, "{PVT_CSV_HEADER}")?;
+        Ok(PvtCsvWriter { w })
+    }
+
+    /// One solution row (empty velocity fields when unknown).
+    pub fn write_row(&mut self, kind: SolutionKind, s: &PvtSolution) -> std::io::Result<()> {
         let p = s.position.to_array();
         let lla = s.position.to_lla();
         let venu = s.velocity_m_s.map(|v| s.position.to_enu(&v).xyz);
         let opt = |v: Option<f64>, prec: usize| v.map_or(String::new(), |x| format!("{x:.prec$}"));
         writeln!(
-            w,
+            self.w,
             "{},{:.6},{:.4},{:.4},{:.4},{:.9},{:.9},{:.4},{},{},{},{:.4},{},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{}",
             s.t.week(),
             s.t.tow_s(),
@@ -183,9 +201,14 @@ pub fn write_pvt_csv(path: &Path, rows: &[(SolutionKind, &PvtSolution)]) -> std:
             s.sats_used.len(),
             s.raim.as_str(),
             kind.as_str()
-        )?;
+        )
     }
-    w.flush()
+
+    /// Flush and hand back the writer.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.w.flush()?;
+        Ok(self.w)
+    }
 }
 
 /// `"position"` of the summary: the last fix.
@@ -218,14 +241,19 @@ impl RaimCounts {
     pub fn of<'a>(sols: impl Iterator<Item = &'a PvtSolution>) -> RaimCounts {
         let mut c = RaimCounts::default();
         for s in sols {
-            match s.raim {
-                RaimStatus::Passed => c.passed += 1,
-                RaimStatus::Excluded { .. } => c.excluded += 1,
-                RaimStatus::Failed => c.failed += 1,
-                RaimStatus::Unavailable => c.unavailable += 1,
-            }
+            c.add(s.raim);
         }
         c
+    }
+
+    /// Count one more solution.
+    pub fn add(&mut self, status: RaimStatus) {
+        match status {
+            RaimStatus::Passed => self.passed += 1,
+            RaimStatus::Excluded { .. } => self.excluded += 1,
+            RaimStatus::Failed => self.failed += 1,
+            RaimStatus::Unavailable => self.unavailable += 1,
+        }
     }
 }
 

@@ -1,9 +1,15 @@
-//! The sample source: a memory-mapped IF file handed out as complex baseband blocks.
+//! The sample source: an IF file read in streamed chunks and handed out as complex baseband
+//! blocks.
 //!
 //! Inputs: a [`SourceConfig`] (path, format, sample rate, IF, Q negation, window) and any
 //! metadata the file carries (a SigMF sidecar, a WAV header). Outputs: blocks of
 //! `Complex32` complex baseband at `fs`, stamped with [`SampleIndex`] (index 0 is the first
 //! sample after `--skip-s`). Units: Hz, seconds; sample values in the format's integer units.
+//!
+//! Memory: the file is read with positioned reads (`pread`) of at most [`READ_CHUNK_BYTES`]
+//! into one reused buffer, so the resident memory of a run does not grow with the file length
+//! (a memory map counted every page read towards the resident set: 320 MB for a 40 s, 4 MHz
+//! ci8 file).
 //!
 //! Precedence: command-line values first, then metadata; when both are given and disagree the
 //! open fails with [`IoError::Conflict`] naming both values (never a guess).
@@ -21,9 +27,11 @@ use crate::io::sigmf::{find_sidecar, read_sigmf, SigmfMeta, DATA_EXT, META_EXT};
 use crate::io::wav::wav_layout;
 use crate::io::{IoError, IoWarning};
 use crate::units::SampleIndex;
-use memmap2::Mmap;
 use num_complex::Complex32;
+use std::fs::File;
+use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, PoisonError};
 
 /// Lowest sample rate accepted for complex samples, Hz (C/A main lobe is 2.046 MHz wide; a
 /// complex rate of 1 MHz keeps its central half).
@@ -35,6 +43,8 @@ pub const MIN_REAL_FS_HZ: f64 = 2.0e6;
 pub const IMAGE_GUARD_HZ: f64 = 1.023e6;
 /// Relative tolerance when comparing a flag's sample rate with the metadata's.
 const RATE_REL_TOL: f64 = 1e-9;
+/// Most bytes read from the file per positioned read, and the size of the one read buffer.
+pub const READ_CHUNK_BYTES: usize = 1 << 18;
 
 /// How to open a sample file. Unset options come from the metadata (sidecar or WAV header).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -92,13 +102,19 @@ impl SourceConfig {
     }
 }
 
-/// A memory-mapped sample file, decoded at the door to complex baseband.
+/// A sample file, read in chunks and decoded at the door to complex baseband.
 #[derive(Debug)]
 pub struct SampleSource {
     path: PathBuf,
-    map: Mmap,
-    data_offset: usize,
-    data_len: usize,
+    file: File,
+    /// Byte offset of the first sample in the file (WAV header length; 0 for raw files).
+    data_offset: u64,
+    /// Bytes of sample data from `data_offset`.
+    data_len: u64,
+    /// The read buffer, reused by every read (`read_at` takes `&self`: channels may share it).
+    scratch: Mutex<Vec<u8>>,
+    /// A read error met by [`Self::read_at`], handed out by the next [`Self::read_block`].
+    read_error: Mutex<Option<IoError>>,
     format: SampleFormat,
     raw_format: SampleFormat,
     decoder: Decoder,
@@ -339,18 +355,15 @@ impl SampleSource {
             }
         }
 
-        // SAFETY: the file is opened read-only and only read through this map; as with any
-        // memory-mapped input, another process truncating the file while it is read is outside
-        // what the receiver guards against (it would fault, not return garbage silently).
-        let map = unsafe { Mmap::map(&file) }.map_err(open_err(&path))?;
-        let data_offset = data_offset as usize;
-        let data_len = (data_len as usize).min(map.len().saturating_sub(data_offset));
+        let data_len = data_len.min(file_len.saturating_sub(data_offset));
 
         Ok(SampleSource {
             path,
-            map,
+            file,
             data_offset,
             data_len,
+            scratch: Mutex::new(Vec::new()),
+            read_error: Mutex::new(None),
             format,
             raw_format,
             decoder,
@@ -454,19 +467,95 @@ impl SampleSource {
     }
 
     /// Fill `out` from `start` (window index) without moving the read position; returns how
-    /// many samples were written (fewer at the window end, 0 past it).
-    pub fn read_at(&self, start: SampleIndex, out: &mut [Complex32]) -> usize {
+    /// many samples were written (fewer at the window end, 0 past it), or the read error.
+    pub fn try_read_at(&self, start: SampleIndex, out: &mut [Complex32]) -> Result<usize, IoError> {
         if start.0 >= self.window_len {
-            return 0;
+            return Ok(0);
         }
         let n = (self.window_len - start.0).min(out.len() as u64) as usize;
-        let data = &self.map[self.data_offset..self.data_offset + self.data_len];
-        let file_index = self.window_start + start.0;
-        let got = self.decoder.decode(data, file_index, &mut out[..n]);
-        if let Some(m) = &self.mixer {
-            m.mix(file_index, &mut out[..got]);
+        let (unit_bytes, unit_samples) = self.decoder.format().unit();
+        let (unit_bytes_u64, unit_samples_u64) = (unit_bytes as u64, unit_samples as u64);
+        let mut buf = self.scratch.lock().unwrap_or_else(PoisonError::into_inner);
+        if buf.len() < READ_CHUNK_BYTES {
+            buf.resize(READ_CHUNK_BYTES, 0);
         }
-        got
+        let units_per_chunk = READ_CHUNK_BYTES / unit_bytes;
+        let mut done = 0usize;
+        while done < n {
+            let sample = self.window_start + start.0 + done as u64;
+            let byte = sample / unit_samples_u64 * unit_bytes_u64;
+            let sub = (sample % unit_samples_u64) as usize;
+            let units = (sub + (n - done))
+                .div_ceil(unit_samples)
+                .min(units_per_chunk);
+            let want =
+                ((units * unit_bytes) as u64).min(self.data_len.saturating_sub(byte)) as usize;
+            if want == 0 {
+                break;
+            }
+            let chunk = &mut buf[..want];
+            self.read_exact_at(chunk, self.data_offset + byte)?;
+            let got = self.decoder.decode(chunk, sub as u64, &mut out[done..n]);
+            if got == 0 {
+                break;
+            }
+            if let Some(m) = &self.mixer {
+                m.mix(sample, &mut out[done..done + got]);
+            }
+            done += got;
+        }
+        Ok(done)
+    }
+
+    /// Fill `buf` from byte `offset` of the file; a file that became shorter than it was when
+    /// opened is an error.
+    fn read_exact_at(&self, buf: &mut [u8], offset: u64) -> Result<(), IoError> {
+        let mut filled = 0;
+        while filled < buf.len() {
+            match self
+                .file
+                .read_at(&mut buf[filled..], offset + filled as u64)
+            {
+                Ok(0) => {
+                    return Err(IoError::Open {
+                        path: self.path.clone(),
+                        source: std::io::Error::new(
+                            std::io::ErrorKind::UnexpectedEof,
+                            format!(
+                                "the file ends at byte {}, before the {} bytes it held when opened",
+                                offset + filled as u64,
+                                self.data_offset + self.data_len
+                            ),
+                        ),
+                    })
+                }
+                Ok(k) => filled += k,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(source) => {
+                    return Err(IoError::Open {
+                        path: self.path.clone(),
+                        source,
+                    })
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// As [`Self::try_read_at`], for callers that treat a short read as the end of the data:
+    /// on a read error it returns 0 and keeps the error, which the next [`Self::read_block`]
+    /// returns.
+    pub fn read_at(&self, start: SampleIndex, out: &mut [Complex32]) -> usize {
+        match self.try_read_at(start, out) {
+            Ok(n) => n,
+            Err(e) => {
+                *self
+                    .read_error
+                    .lock()
+                    .unwrap_or_else(PoisonError::into_inner) = Some(e);
+                0
+            }
+        }
     }
 
     /// The next block: fills up to `out.len()` samples and returns the index of the first one
@@ -475,8 +564,16 @@ impl SampleSource {
         &mut self,
         out: &mut [Complex32],
     ) -> Result<Option<(SampleIndex, usize)>, IoError> {
+        if let Some(e) = self
+            .read_error
+            .get_mut()
+            .unwrap_or_else(PoisonError::into_inner)
+            .take()
+        {
+            return Err(e);
+        }
         let at = SampleIndex(self.pos);
-        let n = self.read_at(at, out);
+        let n = self.try_read_at(at, out)?;
         if n == 0 {
             return Ok(None);
         }
@@ -499,9 +596,77 @@ mod tests {
 
     #[test]
     fn source_can_be_shared_across_threads() {
-        // `read_at` takes `&self`, so channels may read one mapped file in parallel (rayon).
+        // `read_at` takes `&self`, so channels may read one file in parallel (rayon).
         fn assert_send_sync<T: Send + Sync>() {}
         assert_send_sync::<SampleSource>();
         assert_send_sync::<IoError>();
+    }
+
+    fn temp_file(tag: &str, bytes: &[u8]) -> PathBuf {
+        let p = std::env::temp_dir().join(format!("gnssrx_source_{tag}_{}", std::process::id()));
+        std::fs::write(&p, bytes).unwrap();
+        p
+    }
+
+    #[test]
+    fn chunked_reads_equal_one_decode_of_the_whole_file() {
+        use rand::{Rng, SeedableRng};
+        const SEED: u64 = 0x5eed_50c5;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(SEED);
+        let bytes: Vec<u8> = (0..3 * READ_CHUNK_BYTES + 13).map(|_| rng.gen()).collect();
+        for format in [
+            SampleFormat::R2,
+            SampleFormat::C2,
+            SampleFormat::Ci8,
+            SampleFormat::Ci16,
+            SampleFormat::Cf32,
+        ] {
+            let path = temp_file(format.name(), &bytes);
+            let src = SampleSource::open(
+                &SourceConfig::new(&path)
+                    .with_format(format)
+                    .with_fs_hz(4.0e6),
+            )
+            .unwrap();
+            let decoder = Decoder::new(format, TwoBitOptions::default(), false);
+            let total = src.len_samples() as usize;
+            let mut whole = vec![Complex32::new(0.0, 0.0); total];
+            assert_eq!(decoder.decode(&bytes, 0, &mut whole), total);
+            // Odd starts and lengths across chunk and byte boundaries, and the file end.
+            for (start, len) in [(0, total), (1, 7), (3, total - 3), (total / 2 + 1, total)] {
+                let mut out = vec![Complex32::new(0.0, 0.0); len];
+                let n = src
+                    .try_read_at(SampleIndex(start as u64), &mut out)
+                    .unwrap();
+                assert_eq!(n, len.min(total - start), "{format:?} {start}");
+                // Bitwise: random cf32 bytes hold NaNs.
+                let bits = |v: &[Complex32]| -> Vec<(u32, u32)> {
+                    v.iter().map(|c| (c.re.to_bits(), c.im.to_bits())).collect()
+                };
+                assert!(
+                    bits(&out[..n]) == bits(&whole[start..start + n]),
+                    "{format:?} {start}"
+                );
+            }
+            std::fs::remove_file(&path).ok();
+        }
+    }
+
+    #[test]
+    fn a_file_truncated_after_opening_is_a_read_error() {
+        let path = temp_file("truncated", &[1u8; 4096]);
+        let mut src = SampleSource::open(
+            &SourceConfig::new(&path)
+                .with_format(SampleFormat::Ci8)
+                .with_fs_hz(2.0e6),
+        )
+        .unwrap();
+        std::fs::write(&path, [1u8; 100]).unwrap();
+        let mut out = vec![Complex32::new(0.0, 0.0); 2048];
+        assert_eq!(src.read_at(SampleIndex(0), &mut out), 0);
+        let err = src.read_block(&mut out).unwrap_err().to_string();
+        assert!(err.contains(&path.display().to_string()), "{err}");
+        assert!(err.contains("ends at byte 100"), "{err}");
+        std::fs::remove_file(&path).ok();
     }
 }

@@ -242,7 +242,7 @@ pub fn run(
     let mut acq = Acquirer::new(fs, &cfg.acquisition)?;
     let start = src.position();
     let mut head = vec![Complex32::new(0.0, 0.0); acq.samples_needed()];
-    let n = src.read_at(start, &mut head);
+    let n = src.try_read_at(start, &mut head)?;
     head.truncate(n);
     let outcomes = if head.len() < acq.samples_needed() {
         Vec::new()
