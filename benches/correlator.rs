@@ -2,11 +2,13 @@
 //!
 //! Reports channel-samples/s (criterion "elements"): one channel integrating 10 ms blocks
 //! through `Correlator::integrate` (replica synthesis + kernel), and the bare kernel on one
-//! code period with a precomputed replica.
+//! code period with a precomputed replica (`kernel_*`) and with the replica synthesised from
+//! the code windows in the same call (`fused_*`, what the channel runs).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use gnssrx::dsp::kernel::{correlate, detected_isa, KernelIsa};
+use gnssrx::dsp::kernel::{correlate, correlate_code, detected_isa, CodeWindows, KernelIsa};
 use gnssrx::dsp::{Correlator, CorrelatorConfig, NcoCommand, SampleBlock};
+use gnssrx::signal::ca_code;
 use gnssrx::signal::Prn;
 use gnssrx::units::SampleIndex;
 use num_complex::Complex32;
@@ -63,6 +65,34 @@ fn bench(c: &mut Criterion) {
                     s += correlate(isa, blk, &rep, &nrep, 2, 12345, 1_327_000)
                         .prompt
                         .re;
+                }
+                s
+            })
+        });
+    }
+    let code = ca_code(Prn(1));
+    let (w, wn) = (CodeWindows::new(&code, 0), CodeWindows::new(&code, 511));
+    let step_q48 = (1.023e6 / FS_HZ * 2f64.powi(48)).round() as u64;
+    let mut sa = vec![0.0f32; 4100];
+    let mut sb = vec![0.0f32; 4100];
+    for isa in [KernelIsa::Portable, KernelIsa::Avx2, detected_isa()] {
+        g.bench_function(format!("fused_{isa:?}"), |b| {
+            b.iter(|| {
+                let mut s = 0.0f32;
+                for (k, blk) in x.chunks(4000).enumerate() {
+                    let start = (k as i64 * 37) << 40;
+                    s += correlate_code(
+                        isa,
+                        blk,
+                        (&w, &wn),
+                        start,
+                        step_q48,
+                        2,
+                        (12345, 1_327_000),
+                        (&mut sa, &mut sb),
+                    )
+                    .prompt
+                    .re;
                 }
                 s
             })

@@ -16,7 +16,7 @@
 //! autocorrelation is -1/1023 (-60 dB; [`noise_offset_chips`]), a signal-free reference for
 //! noise power.
 
-use crate::dsp::kernel::{self, KernelIsa, SegmentSums};
+use crate::dsp::kernel::{self, CodeWindows, KernelIsa, SegmentSums};
 use crate::dsp::nco::{CarrierNco, CodeNco, CODE_PERIOD_Q48};
 use crate::signal::{ca_code, Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH};
 use crate::units::SampleIndex;
@@ -24,10 +24,6 @@ use num_complex::{Complex32, Complex64};
 
 /// Longest coherent integration, code periods (one data bit, IS-GPS-200 20.3.2).
 pub const MAX_COHERENT_PERIODS: usize = 20;
-/// Chip-table padding either side of the code period, chips.
-const TABLE_PAD: i64 = 16;
-/// Chip-table length (power of two >= 1023 + 2 * pad).
-const TABLE_LEN: usize = 2048;
 /// Where the search for the noise-tap code offset starts, chips (half a period away).
 pub const NOISE_OFFSET_START_CHIPS: usize = 511;
 
@@ -171,8 +167,8 @@ pub struct Correlator {
     fs_hz: f64,
     isa: KernelIsa,
     tap: usize,
-    table: Vec<f32>,
-    noise_table: Vec<f32>,
+    code_bits: CodeWindows,
+    noise_bits: CodeWindows,
     rep: Vec<f32>,
     nrep: Vec<f32>,
     carrier: CarrierNco,
@@ -200,16 +196,6 @@ struct Accum {
     half_done: bool,
 }
 
-fn chip_table(prn: Prn, offset: usize) -> Vec<f32> {
-    let code = ca_code(prn);
-    let mut t = vec![0.0f32; TABLE_LEN];
-    for (j, v) in t.iter_mut().enumerate() {
-        let chip = (j as i64 - TABLE_PAD + offset as i64).rem_euclid(CA_CODE_LENGTH as i64);
-        *v = code[chip as usize] as f32;
-    }
-    t
-}
-
 impl Correlator {
     /// A correlator for `prn` whose replica has code phase `code_phase_chips` at sample
     /// `start`, with carrier phase zero there; nothing is integrated before `start`.
@@ -221,14 +207,15 @@ impl Correlator {
     ) -> Result<Self, CorrelatorError> {
         config.validate()?;
         let code = CodeNco::new(code_phase_chips);
+        let chips = ca_code(prn);
         let cap = (config.fs_hz * 1.2e-3) as usize + 64;
         let mut c = Correlator {
             prn,
             fs_hz: config.fs_hz,
             isa: kernel::detected_isa(),
             tap: 1,
-            table: chip_table(prn, 0),
-            noise_table: chip_table(prn, noise_offset_chips(prn)),
+            code_bits: CodeWindows::new(&chips, 0),
+            noise_bits: CodeWindows::new(&chips, noise_offset_chips(prn)),
             rep: vec![0.0; cap],
             nrep: vec![0.0; cap],
             carrier: CarrierNco::new(),
@@ -373,23 +360,17 @@ impl Correlator {
     fn run_segment(&mut self, x: &[Complex32]) -> SegmentSums {
         let n = x.len();
         let tap = self.tap;
-        let step = self.code.step_q48() as i64;
-        let start = self.code.phase_q48() as i64 - tap as i64 * step;
-        kernel::fill_replica_pair(
-            (&self.table, &self.noise_table),
-            TABLE_PAD,
-            start,
-            step,
-            (&mut self.rep[..n + 2 * tap], &mut self.nrep[..n + 2 * tap]),
-        );
-        kernel::correlate(
+        let step = self.code.step_q48();
+        let start = self.code.phase_q48() as i64 - tap as i64 * step as i64;
+        kernel::correlate_code(
             self.isa,
             x,
-            &self.rep,
-            &self.nrep,
+            (&self.code_bits, &self.noise_bits),
+            start,
+            step,
             tap,
-            self.carrier.phase_u32(),
-            self.carrier.step_u32(),
+            (self.carrier.phase_u32(), self.carrier.step_u32()),
+            (&mut self.rep[..n + 2 * tap], &mut self.nrep[..n + 2 * tap]),
         )
     }
 
