@@ -14,14 +14,24 @@
 //! replica has counted since the code epoch that started the anchor subframe (P_anchor, from
 //! the hard bit pushed with the anchor's sample). Receive time: at the first epoch with any
 //! transmit time, `t_rx = max(t_tx) + NOMINAL_TRAVEL_S` (the solver then estimates the
-//! receiver clock offset); afterwards `t_rx` advances by the samples elapsed / fs. The carrier
+//! receiver clock offset); afterwards `t_rx` advances by the samples elapsed / fs.
+//!
+//! Receiver-clock model ([`ObservablesBuilder::steer_clock`]): the epochs stay at fixed
+//! sample intervals (the sample clock is never touched) and the time tag is steered in
+//! whole-millisecond jumps. Each PVT solution's clock bias (tag minus GPS time) is fed back;
+//! when it exceeds 0.5 ms the tag of the following epochs jumps by the nearest whole number
+//! `k` of milliseconds, so the tag stays within 0.5 ms (plus the drift until the next fix) of
+//! GPS time. A jump moves every pseudorange by `-c k` ms and every carrier phase by
+//! `-k * 1 575 420` cycles (L1 cycles in 1 ms, an exact integer), so code and carrier stay
+//! consistent, the phase has no fractional jump and no LLI bit is set; the observables keep
+//! the (sub-millisecond) clock offset, i.e. RINEX `RCV CLOCK OFFS APPL` = 0. The carrier
 //! phase is `-(NCO phase) + 0.5` when the decoder reports inverted polarity (the Costas
 //! half-cycle), with LLI bit 1 set while the polarity is unknown and LLI bit 0 at the first
 //! epoch after a re-lock or loss of phase lock.
 
 use crate::navdata::lnav::{NavEvent, Polarity};
 use crate::observables::{ObservationEpoch, SatObservation, LLI_HALF_CYCLE, LLI_SLIP};
-use crate::signal::{Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH};
+use crate::signal::{Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH, L1_HZ};
 use crate::time::GpsTime;
 use crate::tracking::{HardBit, TrackingChannel};
 use crate::units::{SampleIndex, SPEED_OF_LIGHT_M_S};
@@ -29,6 +39,11 @@ use std::collections::VecDeque;
 
 /// Travel time assumed for the first receive time, s (GPS ranges are 67-86 ms).
 pub const NOMINAL_TRAVEL_S: f64 = 0.075;
+/// Receiver-clock steps are whole milliseconds, s.
+pub const CLOCK_STEP_S: f64 = 1e-3;
+/// L1 carrier cycles in one clock step (1575.42 MHz x 1 ms = 1 575 420 cycles exactly,
+/// IS-GPS-200 3.3.1.1), the carrier-phase shift of a 1 ms tag jump.
+const L1_CYCLES_PER_STEP: f64 = L1_HZ * CLOCK_STEP_S;
 /// Hard bits remembered to find an anchor's code period (one subframe and a margin).
 const BIT_HISTORY: usize = 400;
 
@@ -100,6 +115,8 @@ pub struct ObservablesBuilder {
     week: i32,
     chans: Vec<ChannelObs>,
     rx: Option<(SampleIndex, GpsTime)>,
+    /// Whole-millisecond steps taken out of the time tag so far (positive: tag moved back).
+    clock_steps: i64,
 }
 
 impl ObservablesBuilder {
@@ -121,7 +138,34 @@ impl ObservablesBuilder {
                 n
             ],
             rx: None,
+            clock_steps: 0,
         }
+    }
+
+    /// Receiver-clock model input: the clock bias of the time tag (tag minus GPS time, s) that
+    /// a PVT solution estimated at the latest epoch. When it exceeds half a step, the tag of
+    /// the following epochs jumps by the nearest whole number of milliseconds (see the module
+    /// doc); returns the jump in ms (positive: the tag moved back), 0 for none or before the
+    /// first epoch, and ignores a non-finite bias.
+    pub fn steer_clock(&mut self, clock_bias_s: f64) -> i64 {
+        if !clock_bias_s.is_finite() {
+            return 0;
+        }
+        let Some((s0, t0)) = self.rx else {
+            return 0;
+        };
+        let k = (clock_bias_s / CLOCK_STEP_S).round() as i64;
+        if k != 0 {
+            self.rx = Some((s0, t0.add_seconds(-(k as f64) * CLOCK_STEP_S)));
+            self.clock_steps += k;
+        }
+        k
+    }
+
+    /// Milliseconds steered out of the time tag so far (the sum of [`Self::steer_clock`]'s
+    /// jumps).
+    pub fn clock_steps_ms(&self) -> i64 {
+        self.clock_steps
     }
 
     /// Record channel `k`'s hard bits (call before its nav events of the same block).
@@ -207,6 +251,7 @@ impl ObservablesBuilder {
                 t
             }
         };
+        let phase_steps = self.clock_steps as f64 * L1_CYCLES_PER_STEP;
         let mut sats = Vec::new();
         for (k, (s, t)) in snaps.iter().zip(&tx).enumerate() {
             let c = &mut self.chans[k];
@@ -243,7 +288,9 @@ impl ObservablesBuilder {
             sats.push(SatObservation {
                 prn: s.prn,
                 pseudorange_m: SPEED_OF_LIGHT_M_S * dt,
-                carrier_phase_cycles: s.phase_locked.then_some(-s.carrier_nco_cycles + half),
+                carrier_phase_cycles: s
+                    .phase_locked
+                    .then_some(-s.carrier_nco_cycles + half - phase_steps),
                 doppler_hz: Some(doppler_hz),
                 cn0_dbhz: s.cn0_dbhz,
                 lli,
@@ -330,6 +377,38 @@ mod tests {
         assert_eq!(e2.sats[0].lli & LLI_SLIP, LLI_SLIP);
         // f64 seconds of week carry ~1e-13 s: compare at the millimetre.
         assert!((e2.sats[0].pseudorange_m - e.sats[0].pseudorange_m).abs() < 1e-3);
+    }
+
+    /// Clock steering: a bias under half a millisecond changes nothing; a bias of 2.3 ms
+    /// moves the following tags back by 2 ms, every pseudorange by c * 2 ms and every carrier
+    /// phase by 2 * 1 575 420 cycles (an integer: no fractional slip), with no LLI bit.
+    #[test]
+    fn clock_steering_jumps_whole_milliseconds_consistently() {
+        let fs = 4e6;
+        let mut b = ObservablesBuilder::new(1, fs, 2190);
+        assert_eq!(b.steer_clock(5e-3), 0, "no epoch yet: nothing to steer");
+        b.on_bits(0, &[bit(100, 40)]);
+        b.on_nav_event(0, &anchor(100, 1000.0, Polarity::Upright));
+        let at = |n: u64| snap(3, 140 + 100 * n, 0.0, 400_000 * (n + 1));
+        let e0 = b.epoch(SampleIndex(400_000), &[at(0)]).unwrap();
+        assert_eq!(b.steer_clock(4.9e-4), 0);
+        assert_eq!(b.steer_clock(f64::NAN), 0);
+        let e1 = b.epoch(SampleIndex(800_000), &[at(1)]).unwrap();
+        assert!((e1.t_rx.seconds_since(e0.t_rx) - 0.1).abs() < 1e-12);
+        assert_eq!(b.steer_clock(2.3e-3), 2);
+        assert_eq!(b.clock_steps_ms(), 2);
+        let e2 = b.epoch(SampleIndex(1_200_000), &[at(2)]).unwrap();
+        assert!((e2.t_rx.seconds_since(e1.t_rx) - (0.1 - 2e-3)).abs() < 1e-12);
+        let dpr = e2.sats[0].pseudorange_m - e1.sats[0].pseudorange_m;
+        let want = -SPEED_OF_LIGHT_M_S * 2e-3;
+        // The snapshots advance 100 code periods per 0.1 s: the code adds no range change.
+        assert!((dpr - want).abs() < 1e-3, "{dpr} vs {want}");
+        let dphi =
+            e2.sats[0].carrier_phase_cycles.unwrap() - e1.sats[0].carrier_phase_cycles.unwrap();
+        assert_eq!(dphi, -2.0 * 1_575_420.0);
+        // Code and carrier moved by the same range: (c * 2 ms) / lambda = 2 * 1 575 420.
+        assert!((want / crate::signal::L1_WAVELENGTH_M - dphi).abs() < 1e-6);
+        assert_eq!(e2.sats[0].lli, 0);
     }
 
     /// The first epochs are labelled with the reference week; a subframe 1 decoded later

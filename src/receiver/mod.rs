@@ -14,7 +14,9 @@
 //! Stage chain: cold acquisition on the first samples -> one tracking channel per satellite
 //! found (parallel over channels, [`Runner`]) -> an LNAV [`FrameDecoder`] per channel ->
 //! [`ObservablesBuilder`] at every `obs_interval_ms` (all channels at the same sample) ->
-//! [`PvtSolver`] (raw, and on Hatch-smoothed pseudoranges when smoothing is on). With an
+//! [`PvtSolver`] (raw, and on Hatch-smoothed pseudoranges when smoothing is on); each raw
+//! solution's clock bias steers the observables' time tag in whole milliseconds
+//! ([`ObservablesBuilder::steer_clock`]). With an
 //! assisting navigation file the first fix comes as soon as the time of week is known;
 //! otherwise once four satellites have decoded subframes 1-3.
 
@@ -415,6 +417,9 @@ impl State<'_> {
                 self.fixes_raw += 1;
                 self.ttff.get_or_insert(sample);
                 self.sink.solution(SolutionKind::Raw, &sol, &epoch);
+                // Receiver-clock model: the tag steps in whole ms toward GPS time.
+                self.obs
+                    .steer_clock(sol.clock_bias_m / crate::units::SPEED_OF_LIGHT_M_S);
             }
         }
         if let Some((solver, hatch)) = self.smooth.as_mut() {
