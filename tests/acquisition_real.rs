@@ -69,6 +69,7 @@ fn check_halves(fs_hz: f64, x: &[num_complex::Complex32], cfg: &AcqConfig, r: &A
     let half_ms = (half as f64 / (fs_hz * 1e-3)).floor() as u32;
     let cfg = AcqConfig {
         noncoherent: half_ms.clamp(1, HALVES_MAX_BLOCKS),
+        verify_noncoherent: 0,
         ..cfg.clone()
     };
     let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();
@@ -204,6 +205,7 @@ fn gnsssdr_2ms_prn1() {
     let (fs_hz, x) = open(cfg);
     let acq_cfg = AcqConfig {
         noncoherent: 2,
+        verify_noncoherent: 0,
         ..AcqConfig::default()
     };
     let out = search_all(fs_hz, &x, &acq_cfg);

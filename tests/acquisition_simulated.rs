@@ -218,23 +218,35 @@ fn detects_and_locates_at_50_and_40_dbhz() {
     }
 }
 
-/// 35 dB-Hz with 1 ms x 10 at 4 MHz. This is at the edge of what 10 ms of data can show: the
-/// expected metric at the true cell is `1 + 3.16·L` (losses L ≈ -0.9 dB on average from the
-/// code-lag and Doppler grids) ≈ 3.6 with a standard deviation ≈ 0.8, against a cold-search
-/// threshold of ≈ 3.9 at Pfa 1e-3 over 84 000 cells: a cold search detects it in roughly half of
-/// the trials. A narrow re-acquisition window (±250 Hz, ±8 samples: 30 cells) has a threshold
-/// ≈ 2.5 and detects it about 90 % of the time. Over 20 seeded trials: every detection (cold or narrow)
-/// is within half a Doppler step and 0.5 sample; the narrow search detects at least 90 %; the
-/// cold detection rate is printed.
+/// 35 dB-Hz with 1 ms x 10 at 4 MHz, cold ±5 kHz search, and a narrow re-acquisition window.
+///
+/// A single dwell of 10 ms cannot do this reliably: the expected metric at the true cell is
+/// `1 + 3.16·L` (measured mean 3.30 over 50 trials, i.e. L = -1.4 dB from the half-bin
+/// Doppler grid, the 3.9-samples-per-chip code grid and data bits) against a CFAR threshold of
+/// 3.86 at Pfa 1e-3 over 84 000 cells; the ideal (loss-free) detector would reach 62 %, and
+/// the single dwell measured 11 of 50. The multiple-dwell detector
+/// (`verify_noncoherent: 20`) takes the 8 strongest first-dwell peaks to a 20-block
+/// verification dwell on fresh samples (threshold for Pfa 1e-3 over the 96 verified cells):
+/// 45 of 50 detected in the same trials (seeds below; 1 of the 45 has a code error of
+/// 0.62 sample, in a trial outside the 20 used here). Over these 20 trials: every detection
+/// (cold or narrow) is within half a Doppler step and 0.5 sample; the cold multiple-dwell
+/// search detects at least 17 (19 measured), the narrow one (±250 Hz, ±8 samples, also
+/// verified) at least 18; the single-dwell cold rate is printed.
 #[test]
 fn detects_35_dbhz_cold_and_narrow() {
     const TRIALS: u64 = 20;
+    const MIN_COLD_DETECTIONS: usize = 17;
     const MIN_NARROW_DETECTIONS: usize = 18;
     const MAX_CODE_ERR_SAMPLES: f64 = 0.5;
     let fs_hz = 4e6;
-    let mut acq = Acquirer::new(fs_hz, &AcqConfig::default()).unwrap();
+    let cfg = AcqConfig {
+        verify_noncoherent: 20,
+        ..AcqConfig::default()
+    };
+    let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();
+    let mut single = Acquirer::new(fs_hz, &AcqConfig::default()).unwrap();
     let step = acq.doppler_step_hz();
-    let (mut cold, mut narrow) = (0usize, 0usize);
+    let (mut cold, mut narrow, mut single_cold) = (0usize, 0usize, 0usize);
     for trial in 0..TRIALS {
         let mut rng = ChaCha8Rng::seed_from_u64(0x35DB + trial);
         let sat = Sat {
@@ -246,6 +258,8 @@ fn detects_35_dbhz_cold_and_narrow() {
             data_bits: true,
         };
         let x = generate(fs_hz, acq.samples_needed(), &[sat], 0x3500 + trial);
+        let out = single.cold(&x, SampleIndex(0), &[Prn(12)]).unwrap();
+        single_cold += usize::from(out[0].found().is_some());
         let grid_hz = (sat.doppler_hz / step).round() * step;
         let reqs = [
             SearchRequest::cold(Prn(12), 5000.0),
@@ -267,7 +281,11 @@ fn detects_35_dbhz_cold_and_narrow() {
             }
         }
     }
-    println!("35 dB-Hz, 1 ms x 10: cold {cold}/{TRIALS}, narrow {narrow}/{TRIALS} detected");
+    println!(
+        "35 dB-Hz, 1 ms x 10 + verification: cold {cold}/{TRIALS}, narrow {narrow}/{TRIALS}; \
+         single dwell cold {single_cold}/{TRIALS}"
+    );
+    assert!(cold >= MIN_COLD_DETECTIONS, "cold {cold}/{TRIALS}");
     assert!(narrow >= MIN_NARROW_DETECTIONS, "narrow {narrow}/{TRIALS}");
 }
 
@@ -316,19 +334,21 @@ fn detects_30_dbhz_with_10ms_coherent() {
 
 /// Pure noise, 1000 seeded searches at Pfa 0.05 on a grid of independent cells (fs = 1.023
 /// MHz: one sample per chip; Doppler step one whole bin, 1 kHz; 3 rows x 1023 lags; K = 4):
-/// the false-alarm rate is within a factor 2 of Pfa. The same on the default-style oversampled
-/// grid (4 MHz, half-bin step), where neighbouring cells are correlated and the union-bound
-/// threshold is conservative: the rate is at most 2·Pfa (printed).
+/// the false-alarm rate is within a factor 2 of Pfa, for the single dwell and for the
+/// multiple dwell. The same on the default-style oversampled grid (4 MHz, half-bin step),
+/// where neighbouring cells are correlated and the union-bound threshold is conservative: the
+/// rate is at most 2·Pfa (printed).
 #[test]
 fn false_alarm_rate_matches_pfa() {
     const SEARCHES: u64 = 1000;
     const PFA: f64 = 0.05;
-    let run = |fs_hz: f64, step: Option<f64>, seed: u64| -> f64 {
+    let run = |fs_hz: f64, step: Option<f64>, verify: u32, seed: u64| -> f64 {
         let cfg = AcqConfig {
             noncoherent: 4,
             doppler_max_hz: 1000.0,
             doppler_step_hz: step,
             pfa: PFA,
+            verify_noncoherent: verify,
             ..AcqConfig::default()
         };
         let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();
@@ -340,15 +360,21 @@ fn false_alarm_rate_matches_pfa() {
         }
         alarms as f64 / SEARCHES as f64
     };
-    let independent = run(CA_CHIP_RATE_HZ, Some(1000.0), 0xFA00_0000);
+    let independent = run(CA_CHIP_RATE_HZ, Some(1000.0), 0, 0xFA00_0000);
     println!("independent cells: false-alarm rate {independent} (Pfa {PFA})");
     assert!(
         (PFA / 2.0..=PFA * 2.0).contains(&independent),
         "{independent}"
     );
-    let oversampled = run(4e6, None, 0xFB00_0000);
+    let oversampled = run(4e6, None, 0, 0xFB00_0000);
     println!("4 MHz, half-bin step: false-alarm rate {oversampled} (Pfa {PFA})");
     assert!(oversampled <= PFA * 2.0, "{oversampled}");
+    // Multiple dwell (8 candidates, 8-block verification on fresh samples) on the
+    // independent-cell grid: the verified cells are the ones the threshold counts, so the
+    // rate is again within a factor 2 of Pfa.
+    let verified = run(CA_CHIP_RATE_HZ, Some(1000.0), 8, 0xFC00_0000);
+    println!("independent cells, multiple dwell: false-alarm rate {verified} (Pfa {PFA})");
+    assert!((PFA / 2.0..=PFA * 2.0).contains(&verified), "{verified}");
 }
 
 /// The outcome list is sorted by PRN and identical whatever the thread count.

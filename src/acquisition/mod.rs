@@ -62,6 +62,31 @@
 //! from it is taken for a cross-correlation image and reported as not found (this matters for
 //! strong simulated or noise-free signals only).
 //!
+//! # Multiple dwell (verification)
+//!
+//! With [`AcqConfig::verify_noncoherent`] `= K₂ > 0` the search is a two-dwell detector
+//! (Kaplan & Hegarty 2nd ed. 5.3, multiple-dwell search): the first dwell (the surface above)
+//! has no threshold; its [`AcqConfig::verify_candidates`] `= M` strongest distinct peaks (two
+//! per Doppler row, peaks within one row and the exclusion band merged) go, strongest first,
+//! to a verification dwell of `K₂` blocks on fresh samples that follow the first dwell. Each
+//! candidate is tested on 3 lags (about a quarter chip apart) × 4 Doppler offsets
+//! (±¼ and ±¾ of the grid step from its row) in the time domain; the noise floor is the
+//! candidate row's first-dwell floor times `K₂/K` times the ratio of the mean sample powers of
+//! the two dwells. Because the verification samples are independent of the first dwell, the
+//! false-alarm probability conditional on any candidate set is at most
+//! `n₂·P(cell > t₂)` with `n₂ = 12·(number of candidates)`, so `t₂ = Q⁻¹(K₂', Pfa/n₂)/K₂'`
+//! (`K₂' = K₂·K_eff/K`) honours the configured Pfa. The first candidate that passes is
+//! refined with both dwells (code: the summed powers, noise floor removed; Doppler: from the
+//! best verified offset, then the chunk-phase estimate over both dwells).
+//!
+//! On Gaussian noise this detects 35 dB-Hz with 1 ms × 10 (+ 20 ms verification) in 45 of 50
+//! trials where the single dwell detects 11 (the ideal single dwell at that threshold: 62 %),
+//! at a false-alarm rate of 0.049 for Pfa 0.05. It is not the default because on the
+//! PocketSDR 4 MHz recording its verified detections include PRNs that are not consistent
+//! across 100 ms windows (first-dwell peaks that persist into the next 20 ms: the realised
+//! rate there is far above Pfa), whereas the single dwell with its tail-fitted `K_eff` passes
+//! the recordings' consistency checks.
+//!
 //! # Refinement
 //!
 //! Code: a triangle (the C/A autocorrelation near its peak) fitted through the amplitudes
@@ -89,6 +114,7 @@
 pub mod detect;
 mod refine;
 mod search;
+mod verify;
 
 pub use search::{AcqSurface, Acquirer};
 
@@ -110,7 +136,7 @@ pub enum BitTransitionMode {
 
 /// Acquisition tunables. Defaults: 1 ms coherent, 10 blocks non-coherent, ±5 kHz, step
 /// `1/(2T)` (500 Hz at 1 ms: worst-case loss `sinc²(1/4)` = 0.91 dB), Pfa 1e-3 per PRN search,
-/// contiguous blocks.
+/// contiguous blocks, single dwell (no verification; 8 candidates when it is enabled).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AcqConfig {
     /// Coherent integration time in ms (whole C/A code periods), 1..=20. Default 1.
@@ -127,6 +153,14 @@ pub struct AcqConfig {
     pub pfa: f64,
     /// Data-bit transition handling. Default [`BitTransitionMode::Contiguous`].
     pub bit_mode: BitTransitionMode,
+    /// Blocks of the verification dwell (multiple-dwell detector, see the module doc), 0..=1000;
+    /// 0 (default) is a single-dwell search with the CFAR threshold on the first dwell; 20
+    /// detects 35 dB-Hz at 1 ms x 10 on Gaussian noise (see the module doc for why it is not
+    /// the default).
+    pub verify_noncoherent: u32,
+    /// First-dwell candidates (distinct peaks, strongest first) taken to the verification
+    /// dwell, 1..=64. Default 8.
+    pub verify_candidates: u32,
 }
 
 impl Default for AcqConfig {
@@ -138,6 +172,8 @@ impl Default for AcqConfig {
             doppler_step_hz: None,
             pfa: 1e-3,
             bit_mode: BitTransitionMode::Contiguous,
+            verify_noncoherent: 0,
+            verify_candidates: 8,
         }
     }
 }
@@ -178,6 +214,20 @@ impl AcqConfig {
                     "a step in (0, 1/T] Hz (1000 Hz at 1 ms coherent)",
                 );
             }
+        }
+        if self.verify_noncoherent > 1000 {
+            return bad(
+                "verify_noncoherent",
+                self.verify_noncoherent.to_string(),
+                "0..=1000 blocks (0: single dwell)",
+            );
+        }
+        if !(1..=64).contains(&self.verify_candidates) {
+            return bad(
+                "verify_candidates",
+                self.verify_candidates.to_string(),
+                "1..=64 candidates",
+            );
         }
         if !(self.pfa > 0.0 && self.pfa <= 0.5) {
             return bad("pfa", self.pfa.to_string(), "a probability in (0, 0.5]");

@@ -30,6 +30,24 @@ pub(super) fn triangle_peak(left: f32, center: f32, right: f32) -> (f64, f64) {
     (delta, peak * peak)
 }
 
+/// Like [`triangle_peak`] for three powers of which any may be the largest (sums over two
+/// dwells, on the first dwell's peak lag): when a neighbour is larger, the peak lies between
+/// it and the centre, and the slope is taken from the centre and the other neighbour (both on
+/// the rising side), giving an offset in `[0.5, 1]` samples towards that neighbour.
+pub(super) fn triangle_peak_any(left: f32, center: f32, right: f32) -> f64 {
+    if center >= left && center >= right {
+        return triangle_peak(left, center, right).0;
+    }
+    let amp = |p: f32| (p.max(0.0) as f64).sqrt();
+    let (l, c, r) = (amp(left), amp(center), amp(right));
+    let (near, far, sign) = if r > l { (r, l, 1.0) } else { (l, r, -1.0) };
+    let slope = c - far;
+    if slope <= 0.0 {
+        return sign;
+    }
+    sign * (0.5 + (near - c) / (2.0 * slope)).min(1.0)
+}
+
 /// Residual Doppler (Hz) from 1 ms chunks: each chunk (start, relative to `samples[0]`) is
 /// correlated with the code replica aligned to a code start at `code_start_samples` after the
 /// coarse Doppler wipe-off; the phase of `Σ z_{q+1} z_q^*` over adjacent chunks (starts
@@ -97,6 +115,11 @@ mod tests {
             let (delta, peak) = triangle_peak(tri(-1.0), tri(0.0), tri(1.0));
             assert!((delta - d).abs() < 1e-6, "{d}: {delta}");
             assert!((peak - 1.0).abs() < 1e-5);
+        }
+        for &d in &[-0.9, -0.6, 0.6, 0.8, 1.0] {
+            let tri = |x: f64| (1.0 - 0.3 * (x - d).abs()).powi(2) as f32;
+            let delta = triangle_peak_any(tri(-1.0), tri(0.0), tri(1.0));
+            assert!((delta - d).abs() < 1e-6, "{d}: {delta}");
         }
     }
 }

@@ -6,8 +6,8 @@
 //! Units: Hz, samples, chips. References: Borre et al. (2007) ch. 6; IS-GPS-200 3.2.1.3.
 
 use super::{
-    detect, refine, AcqConfig, AcqError, AcqOutcome, AcqResult, BitTransitionMode, CodeWindow,
-    DopplerWindow, SearchRequest,
+    detect, refine, verify, AcqConfig, AcqError, AcqOutcome, AcqResult, BitTransitionMode,
+    CodeWindow, DopplerWindow, SearchRequest,
 };
 use crate::signal::{
     ca_code, sample_code_into, CaCode, Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH, CA_CODE_PERIOD_S,
@@ -85,6 +85,12 @@ struct Scratch {
     acc: Vec<f32>,
     hist: Vec<u32>,
     replica: Vec<f32>,
+    /// Verification: carrier ramp and wiped block (`N + 2·lag_stride`), first-dwell
+    /// candidates, and the saved band around a row's peak while its second peak is found.
+    ramp: Vec<Complex32>,
+    wiped: Vec<Complex32>,
+    cands: Vec<SetPeak>,
+    saved: Vec<f32>,
 }
 
 /// The delay-Doppler surface of one PRN (for plots and tests).
@@ -125,6 +131,16 @@ struct Plan {
     sets: Vec<(usize, usize)>,
     span: usize,
     exclusion_lags: usize,
+    /// Verification dwell: blocks per set (0: single dwell), candidates, lag spacing of the
+    /// verified cells (about a quarter chip), nominal block starts (`sets × verify_k`),
+    /// replicas of `N` samples at `fs` per PRN, and the Doppler-hypothesis phasors.
+    verify_k: usize,
+    verify_m: usize,
+    lag_stride: usize,
+    verify_starts: Vec<usize>,
+    first_span: usize,
+    replicas: Vec<f32>,
+    hyp_phasors: [[Complex32; verify::PARTS]; 4],
 }
 
 /// FFT acquisition engine: build once per sample rate and config, search many times.
@@ -133,6 +149,26 @@ pub struct Acquirer {
     spectra: Vec<Complex32>,
     needed: Vec<bool>,
     pool: Vec<Mutex<Scratch>>,
+    /// Mean sample power over the first dwell and over the verification dwell.
+    powers: Powers,
+}
+
+/// Mean `|x|²` of the first-dwell span and of the verification span (their ratio scales the
+/// first dwell's noise floor to the verification dwell).
+#[derive(Clone, Copy, Default)]
+struct Powers {
+    first: f64,
+    verify: f64,
+}
+
+/// What the verification dwell saw for the candidate that passed: the Doppler hypothesis
+/// with the most power (offset from the candidate row, Hz) and its powers at the three lags.
+#[derive(Clone, Copy)]
+struct Verified {
+    offset_hz: f64,
+    power: [f32; verify::LAGS],
+    /// Mean noise cell of the verification dwell.
+    noise_mean: f64,
 }
 
 /// Best cell of one set of blocks.
@@ -146,6 +182,7 @@ struct SetPeak {
     noise_mean: f64,
     metric: f64,
     k_eff: f64,
+    set: usize,
 }
 
 impl Acquirer {
@@ -224,7 +261,39 @@ impl Acquirer {
                 vec![(0, k), (k, 2 * k)],
             ),
         };
-        let span = block_starts.iter().max().copied().unwrap_or(0) + n;
+        let first_span = block_starts.iter().max().copied().unwrap_or(0) + n;
+        // Verification blocks after the first dwell, same layout (alternate sets keep their
+        // phase with respect to the 20 ms data bits); each is moved to the first code start
+        // at or after its nominal start, so it reads up to one code period further.
+        let verify_k = cfg.verify_noncoherent as usize;
+        let lag_stride = ((fs_hz / (4.0 * CA_CHIP_RATE_HZ)).round() as usize).max(1);
+        // Nominal starts `lag_stride + 1` late so that no verified window reads a sample of
+        // the first dwell.
+        let fresh = lag_stride + 1;
+        let verify_starts: Vec<usize> = match cfg.bit_mode {
+            BitTransitionMode::Contiguous => {
+                let v0_ms = (k * coherent_ms) as f64;
+                (0..verify_k)
+                    .map(|b| at_ms(v0_ms + (b * coherent_ms) as f64) + fresh)
+                    .collect()
+            }
+            BitTransitionMode::AlternateBlocks => (0..2)
+                .flat_map(|set| {
+                    (0..verify_k).map(move |b| 20.0 * (k + b) as f64 + 10.0 * set as f64)
+                })
+                .map(|ms| at_ms(ms) + fresh)
+                .collect(),
+        };
+        let span = verify_starts
+            .iter()
+            .map(|&v| v + (fs_hz * CA_CODE_PERIOD_S).ceil() as usize + n + 2 * lag_stride + 2)
+            .max()
+            .unwrap_or(0)
+            .max(first_span);
+        let mut replicas = vec![0.0f32; 32 * n];
+        for (code, r) in codes.iter().zip(replicas.chunks_exact_mut(n)) {
+            sample_code_into(code, fs_hz, 0.0, CA_CHIP_RATE_HZ, r);
+        }
         let exclusion_lags = ((NOISE_EXCLUSION_CHIPS * fs_hz / CA_CHIP_RATE_HZ).ceil() as usize)
             .clamp(1, lags.saturating_sub(1) / 4);
 
@@ -237,6 +306,10 @@ impl Acquirer {
                     acc: vec![0.0; lags],
                     hist: vec![0; HIST_BINS],
                     replica: vec![0.0; n],
+                    ramp: vec![Complex32::new(0.0, 0.0); n + 2 * lag_stride],
+                    wiped: vec![Complex32::new(0.0, 0.0); n + 2 * lag_stride],
+                    cands: Vec::with_capacity(2 * cfg.verify_candidates as usize + 2),
+                    saved: vec![0.0; 2 * exclusion_lags + 1],
                 })
             })
             .collect();
@@ -261,10 +334,18 @@ impl Acquirer {
                 sets,
                 span,
                 exclusion_lags,
+                verify_k,
+                verify_m: cfg.verify_candidates as usize,
+                lag_stride,
+                verify_starts,
+                first_span,
+                replicas,
+                hyp_phasors: verify::hypothesis_phasors(step_hz, n, fs_hz),
             },
             spectra,
             needed: vec![false; sub],
             pool,
+            powers: Powers::default(),
         })
     }
 
@@ -322,13 +403,13 @@ impl Acquirer {
         requests: &[SearchRequest],
     ) -> Result<Vec<AcqOutcome>, AcqError> {
         self.prepare(samples, requests)?;
-        let (plan, spectra, pool) = (&self.plan, &self.spectra, &self.pool);
+        let (plan, spectra, pool, powers) = (&self.plan, &self.spectra, &self.pool, self.powers);
         let mut out: Vec<AcqOutcome> = requests
             .par_iter()
             .map(|req| {
                 let slot = rayon::current_thread_index().unwrap_or(0) % pool.len();
                 let mut guard = pool[slot].lock().unwrap_or_else(|e| e.into_inner());
-                plan.search_one(spectra, &mut guard, samples, at, req, None)
+                plan.search_one(spectra, &mut guard, samples, at, req, powers, None)
                     .0
             })
             .collect();
@@ -354,6 +435,7 @@ impl Acquirer {
             samples,
             at,
             request,
+            self.powers,
             Some(&mut all),
         );
         let (lo, hi) = self.plan.row_range(&request.doppler);
@@ -424,6 +506,15 @@ impl Acquirer {
                 }
             }
         }
+        let mean_power = |x: &[Complex32]| {
+            x.iter().map(|v| v.norm_sqr() as f64).sum::<f64>() / x.len().max(1) as f64
+        };
+        if plan.verify_k > 0 {
+            self.powers = Powers {
+                first: mean_power(&samples[..plan.first_span]),
+                verify: mean_power(&samples[plan.first_span..plan.span]),
+            };
+        }
         let (n, sub) = (plan.n, plan.sub);
         let (needed, pool) = (&self.needed, &self.pool);
         self.spectra
@@ -474,6 +565,46 @@ fn reject_cross_correlations(out: &mut [AcqOutcome]) {
             };
         }
     }
+}
+
+/// Best lag in the searched window (two circular segments) and its value.
+#[inline]
+fn window_argmax(
+    acc: &[f32],
+    seg1: &std::ops::Range<usize>,
+    seg2: &std::ops::Range<usize>,
+) -> (usize, f32) {
+    let (i1, v1) = argmax(&acc[seg1.clone()]);
+    let (i2, v2) = argmax(&acc[seg2.clone()]);
+    if v2 > v1 {
+        (i2, v2)
+    } else {
+        (seg1.start + i1, v1)
+    }
+}
+
+/// Insert a first-dwell candidate into `cands` (sorted strongest first, at most `max`): a
+/// candidate within one Doppler row and `band` lags of a kept one is the same peak, and only
+/// the stronger of the two is kept.
+fn push_candidate(cands: &mut Vec<SetPeak>, c: SetPeak, max: usize, band: usize, lags: usize) {
+    if !c.metric.is_finite() {
+        return;
+    }
+    let same = cands.iter().position(|k| {
+        let d = (k.lag + lags - c.lag) % lags;
+        k.set == c.set && (k.row - c.row).abs() <= 1 && d.min(lags - d) <= band
+    });
+    match same {
+        Some(i) if cands[i].metric >= c.metric => return,
+        Some(i) => {
+            cands.remove(i);
+        }
+        None if cands.len() >= max && cands[max - 1].metric >= c.metric => return,
+        None => {}
+    }
+    let at = cands.partition_point(|k| k.metric >= c.metric);
+    cands.insert(at, c);
+    cands.truncate(max);
 }
 
 /// `out[k] = x[(k + shift) mod n] · code[k]`: the spectrum shifted down by `shift` bins (a
@@ -544,6 +675,7 @@ impl Plan {
 
     /// Scan the surface of one request; returns the outcome, the kept set and its noise mean.
     /// With `surface`, every row of every set is appended to it.
+    #[allow(clippy::too_many_arguments)]
     fn search_one(
         &self,
         spectra: &[Complex32],
@@ -551,6 +683,7 @@ impl Plan {
         samples: &[Complex32],
         at: SampleIndex,
         req: &SearchRequest,
+        powers: Powers,
         mut surface: Option<&mut Vec<f32>>,
     ) -> (AcqOutcome, usize, f64) {
         let (n, lags, sub) = (self.n, self.lags, self.sub as i64);
@@ -561,6 +694,8 @@ impl Plan {
         let (w_start, w_len) = self.lag_window(&req.code);
         let seg1 = w_start..(w_start + w_len).min(lags);
         let seg2 = 0..(w_start + w_len).saturating_sub(lags);
+        let verifying = self.verify_k > 0;
+        s.cands.clear();
 
         let mut best_set = 0usize;
         let mut best: Option<SetPeak> = None;
@@ -574,8 +709,10 @@ impl Plan {
                 noise_mean: 0.0,
                 metric: f64::NEG_INFINITY,
                 k_eff: self.cfg.noncoherent as f64,
+                set: set_idx,
             };
             let e = self.exclusion_lags;
+            let k_start = peak.k_eff;
             // Pooled second moment of the noise cells, each normalised by its row mean.
             let mut norm_second_moment = 0.0f64;
             s.hist.iter_mut().for_each(|h| *h = 0);
@@ -592,13 +729,7 @@ impl Plan {
                         *a += y.norm_sqr();
                     }
                 }
-                let (i1, v1) = argmax(&s.acc[seg1.clone()]);
-                let (i2, v2) = argmax(&s.acc[seg2.clone()]);
-                let (lag, value) = if v2 > v1 {
-                    (i2, v2)
-                } else {
-                    (seg1.start + i1, v1)
-                };
+                let (lag, value) = window_argmax(&s.acc, &seg1, &seg2);
                 // Noise floor of this row: its lags farther than the exclusion band from its
                 // peak (row-wise, so a Doppler-dependent floor, e.g. from a DC offset or a
                 // narrow-band interferer, does not masquerade as a signal).
@@ -623,25 +754,44 @@ impl Plan {
                         s.hist[(a * scale).min(top) as usize] -= 1;
                     }
                 }
-                let metric = if noise_mean > 0.0 {
-                    value as f64 / noise_mean
-                } else {
-                    0.0
+                let cell = |lag: usize, value: f32, acc: &[f32]| SetPeak {
+                    value,
+                    row: i,
+                    lag,
+                    left: acc[(lag + lags - 1) % lags],
+                    right: acc[(lag + 1) % lags],
+                    noise_mean,
+                    metric: if noise_mean > 0.0 {
+                        value as f64 / noise_mean
+                    } else {
+                        0.0
+                    },
+                    k_eff: k_start,
+                    set: set_idx,
                 };
-                if metric > peak.metric {
-                    peak = SetPeak {
-                        value,
-                        row: i,
-                        lag,
-                        left: s.acc[(lag + lags - 1) % lags],
-                        right: s.acc[(lag + 1) % lags],
-                        noise_mean,
-                        metric,
-                        k_eff: peak.k_eff,
-                    };
+                let row_peak = cell(lag, value, &s.acc);
+                if row_peak.metric > peak.metric {
+                    peak = row_peak;
                 }
                 if let Some(surf) = surface.as_deref_mut() {
                     surf.extend_from_slice(&s.acc);
+                }
+                if verifying {
+                    push_candidate(&mut s.cands, row_peak, self.verify_m, e, lags);
+                    // The row's second peak, outside the band of its first.
+                    for d in 0..=2 * e {
+                        let k = (lag + lags + d - e) % lags;
+                        s.saved[d] = s.acc[k];
+                        s.acc[k] = f32::NEG_INFINITY;
+                    }
+                    let (lag2, value2) = window_argmax(&s.acc, &seg1, &seg2);
+                    if value2.is_finite() {
+                        let second = cell(lag2, value2, &s.acc);
+                        push_candidate(&mut s.cands, second, self.verify_m, e, lags);
+                    }
+                    for d in 0..=2 * e {
+                        s.acc[(lag + lags + d - e) % lags] = s.saved[d];
+                    }
                 }
             }
             // Moment-matched Gamma shape of the noise cells: K for Gaussian noise, fewer when
@@ -658,24 +808,115 @@ impl Plan {
                 let k_tail = tail_matched_shape(&s.hist, total_cells, k);
                 peak.k_eff = peak.k_eff.min(k_tail);
             }
+            for c in s.cands.iter_mut().filter(|c| c.set == set_idx) {
+                c.k_eff = peak.k_eff;
+            }
             if best.map_or(true, |b| peak.metric > b.metric) {
                 best = Some(peak);
                 best_set = set_idx;
             }
         }
         let peak = best.expect("at least one block set");
-        let cells = rows * w_len * self.sets.len();
-        let threshold = detect::metric_threshold(self.cfg.pfa, cells, peak.k_eff);
-        let detected = peak.metric.is_finite() && peak.metric > threshold;
-        if !detected {
-            let outcome = AcqOutcome::NotFound {
-                prn: req.prn,
-                metric: peak.metric,
-            };
-            return (outcome, best_set, peak.noise_mean);
+        let not_found = AcqOutcome::NotFound {
+            prn: req.prn,
+            metric: peak.metric,
+        };
+        let chosen = if verifying {
+            self.verify_candidates(samples, req.prn, s, powers)
+                .map(|(c, v)| (c, Some(v)))
+        } else {
+            let cells = rows * w_len * self.sets.len();
+            let threshold = detect::metric_threshold(self.cfg.pfa, cells, peak.k_eff);
+            (peak.metric.is_finite() && peak.metric > threshold).then_some((peak, None))
+        };
+        match chosen {
+            None => (not_found, best_set, peak.noise_mean),
+            Some((c, v)) => {
+                let result = self.refine(samples, at, req.prn, &c, v, &mut s.replica);
+                (AcqOutcome::Found(result), c.set, c.noise_mean)
+            }
         }
-        let result = self.refine(samples, at, req.prn, &peak, best_set, &mut s.replica);
-        (AcqOutcome::Found(result), best_set, peak.noise_mean)
+    }
+
+    /// The verification dwell: the candidates in `s.cands` (strongest first) are tested on
+    /// fresh samples, each over `LAGS × HYPOTHESES` cells around it, against the threshold for
+    /// the configured Pfa over all the cells of all candidates; the first that passes is
+    /// returned. The noise floor is the candidate row's first-dwell floor scaled by the number
+    /// of blocks and by the ratio of the mean sample powers of the two dwells.
+    fn verify_candidates(
+        &self,
+        samples: &[Complex32],
+        prn: Prn,
+        s: &mut Scratch,
+        powers: Powers,
+    ) -> Option<(SetPeak, Verified)> {
+        let (n, stride) = (self.n, self.lag_stride);
+        let k1 = self.cfg.noncoherent as f64;
+        let k2 = self.verify_k as f64;
+        let cells = s.cands.len() * verify::LAGS * verify::HYPOTHESES.len();
+        let power_ratio = if powers.first > 0.0 {
+            powers.verify / powers.first
+        } else {
+            1.0
+        };
+        let p = prn.0 as usize - 1;
+        let replica = &self.replicas[p * n..(p + 1) * n];
+        let period_ms = self.fs_hz * CA_CODE_PERIOD_S;
+        let cands = std::mem::take(&mut s.cands);
+        let mut found = None;
+        for c in &cands {
+            let noise = c.noise_mean * (k2 / k1) * power_ratio;
+            if noise.is_nan() || noise <= 0.0 {
+                continue;
+            }
+            let threshold =
+                detect::metric_threshold(self.cfg.pfa, cells, (k2 * c.k_eff / k1).max(MIN_K_EFF));
+            let doppler_hz = c.row as f64 * self.step_hz;
+            verify::fill_ramp(doppler_hz, self.fs_hz, &mut s.ramp);
+            // Code starts: the candidate lag referred to `at` (code Doppler drift over the
+            // first dwell taken out), then every code period of the Doppler-shifted code.
+            let (b0, b1) = self.sets[c.set];
+            let t_mid_samples = (b0..b1)
+                .map(|b| self.block_starts[b] as f64 + 0.5 * n as f64)
+                .sum::<f64>()
+                / (b1 - b0) as f64;
+            let c0 = c.lag as f64 + doppler_hz / L1_HZ * t_mid_samples;
+            let period = period_ms / (1.0 + doppler_hz / L1_HZ);
+            let mut power = [[0.0f32; verify::LAGS]; 4];
+            let starts = &self.verify_starts[c.set * self.verify_k..(c.set + 1) * self.verify_k];
+            for &nominal in starts {
+                let m = ((nominal as f64 - c0) / period).ceil();
+                let cs = (c0 + m * period).round() as usize;
+                let Some(x) = samples.get(cs - stride..cs + n + stride) else {
+                    continue;
+                };
+                verify::accumulate_block(
+                    x,
+                    &s.ramp,
+                    replica,
+                    stride,
+                    &self.hyp_phasors,
+                    &mut s.wiped,
+                    &mut power,
+                );
+            }
+            let (h, best) = power
+                .iter()
+                .enumerate()
+                .map(|(h, r)| (h, r.iter().fold(0.0f32, |a, &b| a.max(b))))
+                .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
+            if best as f64 / noise > threshold {
+                let v = Verified {
+                    offset_hz: verify::HYPOTHESES[h] * self.step_hz,
+                    power: power[h],
+                    noise_mean: noise,
+                };
+                found = Some((*c, v));
+                break;
+            }
+        }
+        s.cands = cands;
+        found
     }
 
     /// Sub-sample code offset, residual Doppler, code-drift correction to `at`, C/N0.
@@ -685,19 +926,49 @@ impl Plan {
         at: SampleIndex,
         prn: Prn,
         peak: &SetPeak,
-        set: usize,
+        verified: Option<Verified>,
         replica: &mut [f32],
     ) -> AcqResult {
-        let (delta, peak_power) = refine::triangle_peak(peak.left, peak.value, peak.right);
+        let set = peak.set;
+        let (delta_first, peak_power) = refine::triangle_peak(peak.left, peak.value, peak.right);
+        // With a verification dwell on the same lag grid (stride 1), both dwells' powers go
+        // into the code fit, and the Doppler starts from the verified hypothesis.
+        // The noise floor of the summed cells is taken out before the fit (it flattens the
+        // triangle).
+        let delta = match verified {
+            Some(v) if self.lag_stride == 1 => {
+                let floor = (peak.noise_mean + v.noise_mean) as f32;
+                refine::triangle_peak_any(
+                    peak.left + v.power[0] - floor,
+                    peak.value + v.power[1] - floor,
+                    peak.right + v.power[2] - floor,
+                )
+            }
+            _ => delta_first,
+        };
         let lag = (peak.lag as f64 + delta).rem_euclid(self.lag_period);
-        let coarse_hz = peak.row as f64 * self.step_hz;
+        let row_hz = peak.row as f64 * self.step_hz;
+        let coarse_hz = row_hz + verified.map_or(0.0, |v| v.offset_hz);
+        let max_residual_hz = if verified.is_some() {
+            0.5 * self.step_hz
+        } else {
+            self.step_hz
+        };
         let (b0, b1) = self.sets[set];
         let period_samples = self.fs_hz * CA_CODE_PERIOD_S;
         let chunk_len = (period_samples.floor() as usize).min(self.n);
-        let chunk_starts = (b0..b1).flat_map(|b| {
-            let start = self.block_starts[b];
-            (0..self.coherent_ms).map(move |q| start + (q as f64 * period_samples).round() as usize)
-        });
+        let verify_blocks: &[usize] = if verified.is_some() {
+            &self.verify_starts[set * self.verify_k..(set + 1) * self.verify_k]
+        } else {
+            &[]
+        };
+        let chunk_starts = (b0..b1)
+            .map(|b| self.block_starts[b])
+            .chain(verify_blocks.iter().copied())
+            .flat_map(|start| {
+                (0..self.coherent_ms)
+                    .map(move |q| start + (q as f64 * period_samples).round() as usize)
+            });
         let residual_hz = refine::residual_doppler_hz(
             samples,
             chunk_starts,
@@ -710,7 +981,7 @@ impl Plan {
             replica,
         )
         .unwrap_or(0.0)
-        .clamp(-self.step_hz, self.step_hz);
+        .clamp(-max_residual_hz, max_residual_hz);
         let doppler_hz = coarse_hz + residual_hz;
 
         // The lag is the average over the kept blocks; the code runs fast by f_D/L1, so the
@@ -727,7 +998,7 @@ impl Plan {
 
         // C/N0: E[metric] = 1 + (C/N0)·T at the true cell; undo the Doppler scalloping of the
         // peak row and use the interpolated peak.
-        let x = residual_hz * self.coherent_s;
+        let x = (doppler_hz - row_hz) * self.coherent_s;
         let sinc = if x.abs() < 1e-9 {
             1.0
         } else {

@@ -3,7 +3,7 @@
 //! Inputs: a sample file and the shared source flags ([`SourceArgs`], including `--skip-s`),
 //! the PRNs to search (`--prn 1-32`, lists and ranges), the search grid and detector settings
 //! ([`AcqConfig`]: `--doppler-max --doppler-step --coherent-ms --noncoherent --pfa
-//! --alternate-blocks`). The search reads [`Acquirer::samples_needed`] samples from the start
+//! --alternate-blocks --verify-blocks --verify-candidates`). The search reads [`Acquirer::samples_needed`] samples from the start
 //! of the source window (sample index 0, after the skip).
 //!
 //! Outputs: a table on stderr (PRN, Doppler, code phase, code offset, metric, C/N0, then the
@@ -102,6 +102,13 @@ pub struct AcquireArgs {
     /// time at most 10 ms; reads 20*K ms)
     #[arg(long = "alternate-blocks")]
     pub alternate_blocks: bool,
+    /// Blocks of a verification dwell on fresh samples after the first dwell (multiple-dwell
+    /// detector; 0: single dwell, threshold on the first dwell)
+    #[arg(long = "verify-blocks", value_name = "N", default_value_t = 0)]
+    pub verify_blocks: u32,
+    /// First-dwell candidates per PRN taken to the verification dwell (1-64)
+    #[arg(long = "verify-candidates", value_name = "M", default_value_t = 8)]
+    pub verify_candidates: u32,
     /// Write one JSON document to stdout
     #[arg(long)]
     pub json: bool,
@@ -190,6 +197,8 @@ pub fn run(args: AcquireArgs) -> Result<Outcome, CliError> {
         } else {
             BitTransitionMode::Contiguous
         },
+        verify_noncoherent: args.verify_blocks,
+        verify_candidates: args.verify_candidates,
     };
     let mut acq = Acquirer::new(src.fs_hz(), &cfg).map_err(acq_err)?;
     let mut samples = vec![Complex32::new(0.0, 0.0); acq.samples_needed()];
