@@ -7,8 +7,7 @@
 //! References: B. W. Parkinson and P. Axelrad, "Autonomous GPS integrity monitoring using the
 //! pseudorange residual", Navigation 35(2), 1988 (the residual test); R. G. Brown, "A baseline
 //! GPS RAIM scheme and a note on the equivalence of three RAIM methods", Navigation 39(3), 1992;
-//! E. B. Wilson and M. M. Hilferty, "The distribution of chi-square", PNAS 17, 1931 (quantile
-//! approximation); P. J. Acklam's rational approximation of the normal quantile (2003).
+//! the chi-square quantile is [`crate::special::chi2_inverse_survival`].
 
 use crate::signal::Prn;
 use serde::{Serialize, Serializer};
@@ -47,13 +46,9 @@ impl Serialize for RaimStatus {
 
 pub use crate::special::normal_quantile;
 
-/// Threshold T with P(chi2(dof) > T) = `p_false_alarm` (Wilson-Hilferty approximation,
-/// within about 1 % of the exact quantile for dof >= 1 and p >= 1e-7).
+/// Threshold T with P(chi2(dof) > T) = `p_false_alarm` (exact quantile; `dof` at least 1).
 pub fn chi2_threshold(dof: usize, p_false_alarm: f64) -> f64 {
-    let k = dof.max(1) as f64;
-    let z = normal_quantile(1.0 - p_false_alarm);
-    let a = 2.0 / (9.0 * k);
-    k * (1.0 - a + z * a.sqrt()).powi(3)
+    crate::special::chi2_inverse_survival(p_false_alarm, dof.max(1) as f64)
 }
 
 #[cfg(test)]
@@ -62,9 +57,6 @@ mod tests {
 
     #[test]
     fn quantiles_match_tables() {
-        assert!((normal_quantile(0.975) - 1.959_964).abs() < 1e-5);
-        assert!((normal_quantile(0.5)).abs() < 1e-12);
-        assert!((normal_quantile(1e-5) + 4.264_891).abs() < 1e-4);
         // chi-square tables (e.g. Abramowitz & Stegun Table 26.8): 99.9 % points.
         for (dof, exact) in [
             (1usize, 10.828),
@@ -74,7 +66,7 @@ mod tests {
             (20, 45.315),
         ] {
             let t = chi2_threshold(dof, 1e-3);
-            assert!((t / exact - 1.0).abs() < 0.04, "dof {dof}: {t} vs {exact}");
+            assert!((t - exact).abs() < 2e-3, "dof {dof}: {t} vs {exact}");
         }
     }
 }
