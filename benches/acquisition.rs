@@ -1,6 +1,8 @@
 //! Criterion bench: cold search of all 32 PRNs over ±5 kHz (500 Hz step, 21 rows), 1 ms
 //! coherent x 10 non-coherent, on 4 MHz complex samples (seeded noise plus one 45 dB-Hz
-//! satellite). Target: at most 0.1 s per search on the 2-core build machine.
+//! satellite), single dwell (the default) and with the 20-block verification dwell
+//! (multiple-dwell detector, 8 candidates per PRN). Target: at most 0.1 s per search on the
+//! 2-core build machine.
 //!
 //! Run: `cargo bench --bench acquisition -- --measurement-time 3 --warm-up-time 1`.
 
@@ -32,12 +34,21 @@ fn samples(len: usize) -> Vec<Complex32> {
 }
 
 fn cold_32(c: &mut Criterion) {
-    let mut acq = Acquirer::new(FS_HZ, &AcqConfig::default()).expect("default config");
-    let x = samples(acq.samples_needed());
-    let prns: Vec<Prn> = Prn::all().collect();
-    c.bench_function("acq_cold_32prn_5khz_1msx10_4MHz", |b| {
-        b.iter(|| acq.cold(&x, SampleIndex(0), &prns).expect("search"))
-    });
+    let verified = AcqConfig {
+        verify_noncoherent: 20,
+        ..AcqConfig::default()
+    };
+    for (name, cfg) in [
+        ("acq_cold_32prn_5khz_1msx10_4MHz", AcqConfig::default()),
+        ("acq_cold_32prn_5khz_1msx10_verify20_4MHz", verified),
+    ] {
+        let mut acq = Acquirer::new(FS_HZ, &cfg).expect("config");
+        let x = samples(acq.samples_needed());
+        let prns: Vec<Prn> = Prn::all().collect();
+        c.bench_function(name, |b| {
+            b.iter(|| acq.cold(&x, SampleIndex(0), &prns).expect("search"))
+        });
+    }
 }
 
 criterion_group!(benches, cold_32);
