@@ -81,11 +81,16 @@
 //!
 //! On Gaussian noise this detects 35 dB-Hz with 1 ms × 10 (+ 20 ms verification) in 45 of 50
 //! trials where the single dwell detects 11 (the ideal single dwell at that threshold: 62 %),
-//! at a false-alarm rate of 0.049 for Pfa 0.05. It is not the default because on the
-//! PocketSDR 4 MHz recording its verified detections include PRNs that are not consistent
-//! across 100 ms windows (first-dwell peaks that persist into the next 20 ms: the realised
-//! rate there is far above Pfa), whereas the single dwell with its tail-fitted `K_eff` passes
-//! the recordings' consistency checks.
+//! at a false-alarm rate of 0.049 for Pfa 0.05. It is not the default because on real data
+//! the verification does not honour Pfa: first-dwell peaks that are not noise persist into
+//! the fresh samples (plausibly the strong satellites' cross-correlations, up to about -21 dB,
+//! which the Gaussian model of the verification threshold ignores). On the PocketSDR 4 MHz
+//! recording, searches starting at 100, 200, 300 and 400 ms report, besides the six known
+//! PRNs and G04 and G25 (the same Doppler and code phase in all four: weak satellites), six
+//! detections that do not repeat (G06 three times at different Dopplers, G07, G28 twice):
+//! about 0.06 per absent-PRN search at Pfa 1e-3; the search at 0 ms verifies twelve PRNs that
+//! later windows do not confirm. The single dwell with its tail-fitted `K_eff` passes the
+//! recordings' consistency checks.
 //!
 //! # Refinement
 //!

@@ -3,8 +3,9 @@
 //! Inputs: a sample file and the shared source flags ([`SourceArgs`], including `--skip-s`),
 //! the PRNs to search (`--prn 1-32`, lists and ranges), the search grid and detector settings
 //! ([`AcqConfig`]: `--doppler-max --doppler-step --coherent-ms --noncoherent --pfa
-//! --alternate-blocks --verify-blocks --verify-candidates`). The search reads [`Acquirer::samples_needed`] samples from the start
-//! of the source window (sample index 0, after the skip).
+//! --alternate-blocks --verify-blocks --verify-candidates`). The search reads
+//! [`Acquirer::samples_needed`] samples from the start of the source window (sample index 0,
+//! after the skip).
 //!
 //! Outputs: a table on stderr (PRN, Doppler, code phase, code offset, metric, C/N0, then the
 //! PRNs not found with their best metric); with `--json` one document on stdout:
