@@ -62,6 +62,36 @@
 //! from it is taken for a cross-correlation image and reported as not found (this matters for
 //! strong simulated or noise-free signals only).
 //!
+//! # Multiple dwell (verification)
+//!
+//! With [`AcqConfig::verify_noncoherent`] `= K₂ > 0` the search is a two-dwell detector
+//! (Kaplan & Hegarty 2nd ed. 5.3, multiple-dwell search): the first dwell (the surface above)
+//! has no threshold; its [`AcqConfig::verify_candidates`] `= M` strongest distinct peaks (two
+//! per Doppler row, peaks within one row and the exclusion band merged) go, strongest first,
+//! to a verification dwell of `K₂` blocks on fresh samples that follow the first dwell. Each
+//! candidate is tested on 3 lags (about a quarter chip apart) × 4 Doppler offsets
+//! (±¼ and ±¾ of the grid step from its row) in the time domain; the noise floor is the
+//! candidate row's first-dwell floor times `K₂/K` times the ratio of the mean sample powers of
+//! the two dwells. Because the verification samples are independent of the first dwell, the
+//! false-alarm probability conditional on any candidate set is at most
+//! `n₂·P(cell > t₂)` with `n₂ = 12·(number of candidates)`, so `t₂ = Q⁻¹(K₂', Pfa/n₂)/K₂'`
+//! (`K₂' = K₂·K_eff/K`) honours the configured Pfa. The first candidate that passes is
+//! refined with both dwells (code: the summed powers, noise floor removed; Doppler: from the
+//! best verified offset, then the chunk-phase estimate over both dwells).
+//!
+//! On Gaussian noise this detects 35 dB-Hz with 1 ms × 10 (+ 20 ms verification) in 45 of 50
+//! trials where the single dwell detects 11 (the ideal single dwell at that threshold: 62 %),
+//! at a false-alarm rate of 0.049 for Pfa 0.05. It is not the default because on real data
+//! the verification does not honour Pfa: first-dwell peaks that are not noise persist into
+//! the fresh samples (plausibly the strong satellites' cross-correlations, up to about -21 dB,
+//! which the Gaussian model of the verification threshold ignores). On the PocketSDR 4 MHz
+//! recording, searches starting at 100, 200, 300 and 400 ms report, besides the six known
+//! PRNs and G04 and G25 (the same Doppler and code phase in all four: weak satellites), six
+//! detections that do not repeat (G06 three times at different Dopplers, G07, G28 twice):
+//! about 0.06 per absent-PRN search at Pfa 1e-3; the search at 0 ms verifies twelve PRNs that
+//! later windows do not confirm. The single dwell with its tail-fitted `K_eff` passes the
+//! recordings' consistency checks.
+//!
 //! # Refinement
 //!
 //! Code: a triangle (the C/A autocorrelation near its peak) fitted through the amplitudes
@@ -89,6 +119,7 @@
 pub mod detect;
 mod refine;
 mod search;
+mod verify;
 
 pub use search::{AcqSurface, Acquirer};
 
@@ -110,7 +141,7 @@ pub enum BitTransitionMode {
 
 /// Acquisition tunables. Defaults: 1 ms coherent, 10 blocks non-coherent, ±5 kHz, step
 /// `1/(2T)` (500 Hz at 1 ms: worst-case loss `sinc²(1/4)` = 0.91 dB), Pfa 1e-3 per PRN search,
-/// contiguous blocks.
+/// contiguous blocks, single dwell (no verification; 8 candidates when it is enabled).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AcqConfig {
     /// Coherent integration time in ms (whole C/A code periods), 1..=20. Default 1.
@@ -127,6 +158,14 @@ pub struct AcqConfig {
     pub pfa: f64,
     /// Data-bit transition handling. Default [`BitTransitionMode::Contiguous`].
     pub bit_mode: BitTransitionMode,
+    /// Blocks of the verification dwell (multiple-dwell detector, see the module doc), 0..=1000;
+    /// 0 (default) is a single-dwell search with the CFAR threshold on the first dwell; 20
+    /// detects 35 dB-Hz at 1 ms x 10 on Gaussian noise (see the module doc for why it is not
+    /// the default).
+    pub verify_noncoherent: u32,
+    /// First-dwell candidates (distinct peaks, strongest first) taken to the verification
+    /// dwell, 1..=64. Default 8.
+    pub verify_candidates: u32,
 }
 
 impl Default for AcqConfig {
@@ -138,6 +177,8 @@ impl Default for AcqConfig {
             doppler_step_hz: None,
             pfa: 1e-3,
             bit_mode: BitTransitionMode::Contiguous,
+            verify_noncoherent: 0,
+            verify_candidates: 8,
         }
     }
 }
@@ -178,6 +219,20 @@ impl AcqConfig {
                     "a step in (0, 1/T] Hz (1000 Hz at 1 ms coherent)",
                 );
             }
+        }
+        if self.verify_noncoherent > 1000 {
+            return bad(
+                "verify_noncoherent",
+                self.verify_noncoherent.to_string(),
+                "0..=1000 blocks (0: single dwell)",
+            );
+        }
+        if !(1..=64).contains(&self.verify_candidates) {
+            return bad(
+                "verify_candidates",
+                self.verify_candidates.to_string(),
+                "1..=64 candidates",
+            );
         }
         if !(self.pfa > 0.0 && self.pfa <= 0.5) {
             return bad("pfa", self.pfa.to_string(), "a probability in (0, 0.5]");
