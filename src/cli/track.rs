@@ -10,20 +10,21 @@
 //! [{"prn", "locked_s", "cn0_dbhz_mean", "bit_sync", "subframes_decoded", "parity_failures",
 //! "ephemeris"}]}`. Units: s, Hz, chips, cycles, dB-Hz.
 //! References: Kaplan & Hegarty, 3rd ed., chapter 8; IS-GPS-200 20.3 (LNAV).
+//!
+//! The processing is [`crate::receiver::run`] with the PVT off (one code path for acquisition,
+//! tracking, decoding and observables); this module is a [`ReceiverSink`] that writes the
+//! files.
 
-use crate::acquisition::{AcqConfig, Acquirer};
 use crate::cli::source_args::SourceArgs;
 use crate::cli::{print_json, CliError, Outcome};
 use crate::io::SampleSource;
-use crate::navdata::lnav::{FrameDecoder, NavEvent};
-use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
+use crate::navdata::lnav::NavEvent;
 use crate::observables::ObservationEpoch;
+use crate::receiver::{self, ReceiverConfig, ReceiverSink};
 use crate::report::plot::{draw_line_plot, LinePlot, Series, PALETTE};
 use crate::signal::Prn;
-use crate::time::GpsTime;
-use crate::tracking::{ChannelConfig, ChannelInit, Runner, TrackingEpoch};
+use crate::tracking::{ChannelOutput, TrackingEpoch};
 use clap::Args;
-use num_complex::Complex32;
 use serde::Serialize;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -153,7 +154,104 @@ struct PlotData {
     iq: Vec<(f64, f64)>,
 }
 
-/// Run `gnssrx track`.
+/// The per-channel outputs of `track`, filled as `receiver::run` streams its events.
+struct TrackSink<'a> {
+    fs_hz: f64,
+    out: &'a Path,
+    plot: bool,
+    csv: Vec<Option<std::io::BufWriter<std::fs::File>>>,
+    nav: Vec<NavRecord>,
+    epochs: Vec<ObservationEpoch>,
+    locked_s: Vec<f64>,
+    cn0_sum: Vec<(f64, usize)>,
+    plots: Vec<PlotData>,
+    io_error: Option<TrackError>,
+}
+
+impl TrackSink<'_> {
+    fn channel(&mut self, k: usize, prn: Prn) -> Result<(), TrackError> {
+        while self.csv.len() <= k {
+            self.csv.push(None);
+            self.locked_s.push(0.0);
+            self.cn0_sum.push((0.0, 0));
+            self.plots.push(PlotData {
+                cn0: vec![],
+                doppler: vec![],
+                pll: vec![],
+                dll: vec![],
+                iq: vec![],
+            });
+        }
+        if self.csv[k].is_none() {
+            let path = self.out.join(csv_name(prn));
+            let f = std::fs::File::create(&path).map_err(write_err(&path))?;
+            let mut w = std::io::BufWriter::new(f);
+            writeln!(w, "{CSV_HEADER}").map_err(write_err(&path))?;
+            self.csv[k] = Some(w);
+        }
+        Ok(())
+    }
+}
+
+impl ReceiverSink for TrackSink<'_> {
+    fn tracking(&mut self, k: usize, prn: Prn, out: &ChannelOutput, frame_sync: bool) {
+        if self.io_error.is_some() {
+            return;
+        }
+        if let Err(e) = self.channel(k, prn) {
+            self.io_error = Some(e);
+            return;
+        }
+        let fs = self.fs_hz;
+        for e in &out.epochs {
+            if e.phase_lock {
+                self.locked_s[k] += e.samples as f64 / fs;
+            }
+            if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
+                self.cn0_sum[k].0 += c;
+                self.cn0_sum[k].1 += 1;
+            }
+            if let Some(w) = self.csv[k].as_mut() {
+                if let Err(err) = writeln!(w, "{}", csv_row(e, fs, frame_sync)) {
+                    self.io_error = Some(TrackError::Write {
+                        path: self.out.join(csv_name(prn)),
+                        source: err,
+                    });
+                    return;
+                }
+            }
+            if self.plot {
+                let t = e.start.0 as f64 / fs;
+                let p = &mut self.plots[k];
+                if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
+                    p.cn0.push((t, c));
+                }
+                p.doppler.push((t, e.carrier_freq_hz));
+                p.pll.push((t, e.pll_error_cycles));
+                p.dll.push((t, e.dll_error_chips));
+                let norm = e.samples.max(1) as f64;
+                p.iq.push((e.prompt_i / norm, e.prompt_q / norm));
+            }
+        }
+    }
+
+    fn nav_event(&mut self, prn: Prn, event: &NavEvent) {
+        self.nav.push(NavRecord {
+            prn: prn.0,
+            event: event.clone(),
+        });
+    }
+
+    fn observation(&mut self, epoch: &ObservationEpoch) {
+        self.epochs.push(epoch.clone());
+    }
+}
+
+fn csv_name(prn: Prn) -> String {
+    format!("track_G{:02}.csv", prn.0)
+}
+
+/// Run `gnssrx track`: `receiver::run` with the PVT off, every found satellite on a channel.
 pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
     let t0 = std::time::Instant::now();
     let prns: Vec<Prn> = match &args.prn {
@@ -167,32 +265,38 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
     let fs = src.fs_hz();
     std::fs::create_dir_all(&args.out).map_err(write_err(&args.out))?;
 
-    let mut acq = Acquirer::new(fs, &AcqConfig::default())?;
-    let mut head = vec![Complex32::new(0.0, 0.0); acq.samples_needed()];
-    let n = src.read_at(crate::units::SampleIndex(0), &mut head);
-    head.truncate(n);
-    let outcomes = acq.cold(&head, crate::units::SampleIndex(0), &prns)?;
-    let inits: Vec<ChannelInit> = outcomes
-        .iter()
-        .filter_map(|o| o.found())
-        .map(|r| ChannelInit {
-            prn: r.prn,
-            at: r.at,
-            code_phase_chips: r.code_phase_chips,
-            doppler_hz: r.doppler_hz,
-        })
-        .collect();
+    let mut cfg = ReceiverConfig::new(args.ref_week);
+    cfg.prns = prns.clone();
+    cfg.max_channels = prns.len();
+    cfg.obs_interval_ms = args.obs_interval_ms;
+    cfg.block_ms = BLOCK_MS;
+    cfg.pvt = None;
+    cfg.smoothing = None;
+    let mut sink = TrackSink {
+        fs_hz: fs,
+        out: &args.out,
+        plot: args.plot,
+        csv: Vec::new(),
+        nav: Vec::new(),
+        epochs: Vec::new(),
+        locked_s: Vec::new(),
+        cn0_sum: Vec::new(),
+        plots: Vec::new(),
+        io_error: None,
+    };
+    let report = receiver::run(&mut src, &cfg, None, &mut sink)?;
     eprintln!(
         "gnssrx track: acquired {} of {} PRNs: {}",
-        inits.len(),
+        report.acquired.len(),
         prns.len(),
-        inits
+        report
+            .acquired
             .iter()
-            .map(|i| format!("{} {:+.0} Hz", i.prn, i.doppler_hz))
+            .map(|a| format!("{} {:+.0} Hz", a.prn, a.doppler_hz))
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if inits.is_empty() {
+    if report.acquired.is_empty() {
         if args.json {
             print_json(&TrackSummary {
                 elapsed_s: t0.elapsed().as_secs_f64(),
@@ -202,125 +306,44 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
         }
         return Ok(Outcome::NoResult);
     }
-
-    let mut runner = Runner::new(&ChannelConfig::new(fs), &inits)?;
-    let reference = GpsTime::new(args.ref_week, 0.0);
-    let mut decoders: Vec<FrameDecoder> = inits
-        .iter()
-        .map(|i| FrameDecoder::new(i.prn, reference))
-        .collect();
-    let mut csv: Vec<std::io::BufWriter<std::fs::File>> = Vec::with_capacity(inits.len());
-    for i in &inits {
-        let path = args.out.join(format!("track_G{:02}.csv", i.prn.0));
-        let f = std::fs::File::create(&path).map_err(write_err(&path))?;
-        let mut w = std::io::BufWriter::new(f);
-        writeln!(w, "{CSV_HEADER}").map_err(write_err(&path))?;
-        csv.push(w);
-    }
-    let mut nav: Vec<NavRecord> = Vec::new();
-    let mut locked_s = vec![0.0f64; inits.len()];
-    let mut cn0_sum = vec![(0.0f64, 0usize); inits.len()];
-    let mut plots: Vec<PlotData> = (0..inits.len())
-        .map(|_| PlotData {
-            cn0: vec![],
-            doppler: vec![],
-            pll: vec![],
-            dll: vec![],
-            iq: vec![],
-        })
-        .collect();
-    let mut io_error: Option<TrackError> = None;
-    let obs = std::cell::RefCell::new(ObservablesBuilder::new(inits.len(), fs, args.ref_week));
-    let mut epochs: Vec<ObservationEpoch> = Vec::new();
-    let epoch_samples = (fs * args.obs_interval_ms as f64 * 1e-3).round() as u64;
-    let total = runner.run_source_epochs(
-        &mut src,
-        BLOCK_MS,
-        Some(epoch_samples),
-        |_, outs| {
-            let mut obs = obs.borrow_mut();
-            for (k, out) in outs.iter().enumerate() {
-                obs.on_bits(k, &out.bits);
-                for b in &out.bits {
-                    for ev in decoders[k].push(b.bit, b.sample) {
-                        obs.on_nav_event(k, &ev);
-                        nav.push(NavRecord {
-                            prn: inits[k].prn.0,
-                            event: ev,
-                        });
-                    }
-                }
-                let fsync = decoders[k].is_synchronised();
-                for e in &out.epochs {
-                    if e.phase_lock {
-                        locked_s[k] += e.samples as f64 / fs;
-                    }
-                    if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
-                        cn0_sum[k].0 += c;
-                        cn0_sum[k].1 += 1;
-                    }
-                    if io_error.is_none() {
-                        if let Err(err) = writeln!(csv[k], "{}", csv_row(e, fs, fsync)) {
-                            io_error = Some(TrackError::Write {
-                                path: args.out.clone(),
-                                source: err,
-                            });
-                        }
-                    }
-                    if args.plot {
-                        let t = e.start.0 as f64 / fs;
-                        let p = &mut plots[k];
-                        if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
-                            p.cn0.push((t, c));
-                        }
-                        p.doppler.push((t, e.carrier_freq_hz));
-                        p.pll.push((t, e.pll_error_cycles));
-                        p.dll.push((t, e.dll_error_chips));
-                        let norm = e.samples.max(1) as f64;
-                        p.iq.push((e.prompt_i / norm, e.prompt_q / norm));
-                    }
-                }
-            }
-        },
-        |sample, chans| {
-            let snaps: Vec<ChannelSnapshot> = chans.iter().map(ChannelSnapshot::of).collect();
-            if let Some(e) = obs.borrow_mut().epoch(sample, &snaps) {
-                epochs.push(e);
-            }
-        },
-    )?;
-    if let Some(e) = io_error {
+    if let Some(e) = sink.io_error.take() {
         return Err(e.into());
     }
-    for (w, i) in csv.iter_mut().zip(&inits) {
-        let path = args.out.join(format!("track_G{:02}.csv", i.prn.0));
-        w.flush().map_err(write_err(&path))?;
+    for (k, a) in report.acquired.iter().enumerate() {
+        // A channel that never produced output still gets its (header-only) CSV.
+        sink.channel(k, a.prn)?;
+        if let Some(w) = sink.csv[k].as_mut() {
+            let path = args.out.join(csv_name(a.prn));
+            w.flush().map_err(write_err(&path))?;
+        }
     }
     let obs_path = args.out.join("observables.json");
-    let s = serde_json::to_string(&epochs)?;
+    let s = serde_json::to_string(&sink.epochs)?;
     std::fs::write(&obs_path, s).map_err(write_err(&obs_path))?;
     let nav_path = args.out.join("nav.json");
-    let s = serde_json::to_string_pretty(&nav)?;
+    let s = serde_json::to_string_pretty(&sink.nav)?;
     std::fs::write(&nav_path, s).map_err(write_err(&nav_path))?;
     if args.plot {
-        for (p, i) in plots.iter().zip(&inits) {
-            draw_channel_plots(&args.out, i.prn, p)?;
+        for (p, a) in sink.plots.iter().zip(&report.acquired) {
+            draw_channel_plots(&args.out, a.prn, p)?;
         }
     }
     let summary = TrackSummary {
         elapsed_s: t0.elapsed().as_secs_f64(),
-        signal_s: total as f64 / fs,
-        channels: inits
+        signal_s: report.signal_s,
+        channels: report
+            .channels
             .iter()
             .enumerate()
-            .map(|(k, i)| ChannelSummary {
-                prn: i.prn.0,
-                locked_s: locked_s[k],
-                cn0_dbhz_mean: (cn0_sum[k].1 > 0).then(|| cn0_sum[k].0 / cn0_sum[k].1 as f64),
-                bit_sync: runner.channels()[k].bit_residue().is_some(),
-                subframes_decoded: decoders[k].subframes_decoded(),
-                parity_failures: decoders[k].parity_failures(),
-                ephemeris: decoders[k].ephemeris().is_some(),
+            .map(|(k, c)| ChannelSummary {
+                prn: c.prn,
+                locked_s: sink.locked_s[k],
+                cn0_dbhz_mean: (sink.cn0_sum[k].1 > 0)
+                    .then(|| sink.cn0_sum[k].0 / sink.cn0_sum[k].1 as f64),
+                bit_sync: c.bit_sync,
+                subframes_decoded: c.subframes_decoded,
+                parity_failures: c.parity_failures,
+                ephemeris: c.ephemeris,
             })
             .collect(),
     };
