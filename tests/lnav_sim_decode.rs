@@ -5,16 +5,26 @@
 //! - Every ephemeris field decoded from a simulated 38 s file equals the simulator's input
 //!   within half an LSB of its LNAV field (IS-GPS-200 Table 20-III), and IODE/IODC/week,
 //!   health, URA and the fit flag exactly.
+//! - At 30 dB-Hz, in every seeded trial, every satellite reaches bit sync and frame sync, and
+//!   the synchronisation is right: each pseudorange built from the decoded TOW, bit and code
+//!   counts agrees with the simulator's truth pseudorange after the common receiver-clock
+//!   offset is removed. A bit-sync error would show as a multiple of 20 ms (6,000 km), a frame
+//!   or TOW error as a multiple of 6 s, so the budget below separates right from wrong by
+//!   five orders of magnitude while still bounding the code-tracking error.
 
 use gnssrx::acquisition::AcqConfig;
 use gnssrx::io::{SampleSource, SampleWriter, SourceConfig};
 use gnssrx::navdata::lnav::table::{def, Field};
 use gnssrx::navdata::lnav::NavEvent;
 use gnssrx::navdata::Ephemeris;
+use gnssrx::observables::ObservationEpoch;
 use gnssrx::receiver::{self, ReceiverConfig, ReceiverSink, RunReport};
 use gnssrx::signal::Prn;
 use gnssrx::sim::run::Simulation;
 use gnssrx::sim::scenario::Scenario;
+use gnssrx::sim::truth::AntennaTruth;
+use gnssrx::tracking::channel::{ChannelOutput, ChannelState};
+use gnssrx::units::SPEED_OF_LIGHT_M_S;
 use num_complex::Complex32;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -27,6 +37,21 @@ const FS_HZ: f64 = 2.0e6;
 /// s) and subframe 1 of the second (30-36 s) complete the ephemeris.
 const EPH_START_TOW_S: f64 = 518_760.0;
 const EPH_DURATION_S: f64 = 38.0;
+/// Start of the sync trials: 2 s before a subframe boundary (subframe 2 at 2 s, subframe 3
+/// at 8 s), and the length: frame sync needs a whole subframe plus the next preamble (308
+/// bits, 6.16 s) received after bit sync and phase lock, and at 30 dB-Hz the histogram needs
+/// some 120 data transitions (2.5-4 s of phase-locked prompts; the reserved words of
+/// subframe 1 that open the file carry few), so the subframe starting at 8 s is the one a
+/// channel can be expected to catch in every trial: 8 + 6.16 s plus margin.
+const SYNC_START_TOW_S: f64 = 518_764.0;
+const SYNC_DURATION_S: f64 = 14.5;
+const SYNC_CN0_DBHZ: f64 = 30.0;
+const SYNC_SEEDS: [u64; 4] = [11, 12, 13, 14];
+/// Pseudorange residual budget after removing the common clock offset at 30 dB-Hz, m: the DLL
+/// error at 30 dB-Hz with the default 2 Hz / 0.5-chip loop is a few metres (Kaplan & Hegarty
+/// eq. 8.78); a wrong bit is 5,996 km.
+const MAX_SYNC_RESIDUAL_M: f64 = 60.0;
+
 fn tmp_dir(name: &str) -> PathBuf {
     let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
     std::fs::create_dir_all(&d).unwrap();
@@ -43,21 +68,36 @@ fn scenario(seed: u64, start_tow_s: f64, duration_s: f64, cn0_dbhz: f64) -> Scen
     s
 }
 
-/// Simulate `scn` into a ci8 file in `dir`; the simulator (for its inputs) and the file.
-fn simulate(scn: &Scenario, dir: &str) -> (Simulation, PathBuf) {
+/// Simulate `scn` into a ci8 file in `dir`; the simulator (for its inputs), the file and the
+/// satellite truth.
+fn simulate(scn: &Scenario, dir: &str) -> (Simulation, PathBuf, AntennaTruth) {
     let sim = Simulation::new(scn).unwrap();
     let mut samples: Vec<Complex32> = Vec::new();
-    sim.run_antenna(0, 0, &mut samples, &mut |_| {}).unwrap();
+    let truth = sim.run_antenna(0, 0, &mut samples, &mut |_| {}).unwrap();
     let path = tmp_dir(dir).join("rx.ci8");
     let mut w = SampleWriter::create(&path, scn.output.format, FS_HZ, None).unwrap();
     w.write_complex(&samples).unwrap();
     w.finish().unwrap();
-    (sim, path)
+    (sim, path, truth)
 }
 
 #[derive(Default)]
 struct Collect {
     ephemerides: BTreeMap<Prn, Ephemeris>,
+    anchors: BTreeMap<Prn, usize>,
+    epochs: Vec<ObservationEpoch>,
+    timeline: BTreeMap<Prn, Timeline>,
+}
+
+/// When a channel first reached bit sync, the bit-aligned state and frame sync (s since the
+/// first sample), and how often its phase lock dropped.
+#[derive(Default, Debug)]
+struct Timeline {
+    bit_sync_s: Option<f64>,
+    narrow_s: Option<f64>,
+    frame_sync_s: Option<f64>,
+    phase_lock_drops: usize,
+    was_locked: bool,
 }
 
 impl ReceiverSink for Collect {
@@ -71,9 +111,34 @@ impl ReceiverSink for Collect {
                     (start_tow_s / 6.0 - (start_tow_s / 6.0).round()).abs() < 1e-9,
                     "{prn}: subframe start {start_tow_s} s is not on the 6 s grid"
                 );
+                *self.anchors.entry(prn).or_default() += 1;
             }
             _ => {}
         }
+    }
+    fn tracking(&mut self, _k: usize, prn: Prn, out: &ChannelOutput, frame_sync: bool) {
+        let tl = self.timeline.entry(prn).or_default();
+        for e in &out.epochs {
+            let t_s = e.start.0 as f64 / FS_HZ;
+            if e.bit_sync {
+                tl.bit_sync_s.get_or_insert(t_s);
+            }
+            if e.state == ChannelState::BitSynced {
+                tl.narrow_s.get_or_insert(t_s);
+            }
+            if tl.was_locked && !e.phase_lock {
+                tl.phase_lock_drops += 1;
+            }
+            tl.was_locked = e.phase_lock;
+        }
+        if frame_sync {
+            if let Some(e) = out.epochs.last() {
+                tl.frame_sync_s.get_or_insert(e.start.0 as f64 / FS_HZ);
+            }
+        }
+    }
+    fn observation(&mut self, epoch: &ObservationEpoch) {
+        self.epochs.push(epoch.clone());
     }
 }
 
@@ -158,7 +223,7 @@ fn compare(got: &Ephemeris, want: &Ephemeris) -> Vec<String> {
 #[test]
 fn decoded_ephemerides_equal_the_simulator_input() {
     let scn = scenario(1, EPH_START_TOW_S, EPH_DURATION_S, 45.0);
-    let (sim, path) = simulate(&scn, "lnav_sim_decode_eph");
+    let (sim, path, _) = simulate(&scn, "lnav_sim_decode_eph");
     let (got, report) = process(&path, AcqConfig::default(), Prn::all().collect());
     assert_eq!(
         report.acquired.len(),
@@ -176,4 +241,104 @@ fn decoded_ephemerides_equal_the_simulator_input() {
         eprintln!("{prn}: ephemeris decoded, {} field errors", errors.len());
         assert!(errors.is_empty(), "{prn}:\n{}", errors.join("\n"));
     }
+}
+
+/// Truth pseudorange of `prn` at receiver time `t_rx_s` (s since the first sample), linearly
+/// interpolated between the truth rows (10 Hz; the range changes by < 1 mm from linearity).
+fn truth_pseudorange_m(truth: &AntennaTruth, prn: Prn, t_rx_s: f64) -> Option<f64> {
+    let rows: Vec<_> = truth.rows_of(prn).collect();
+    let k = rows.partition_point(|r| r.t_rx_s <= t_rx_s);
+    if k == 0 || k >= rows.len() {
+        return None;
+    }
+    let (a, b) = (rows[k - 1], rows[k]);
+    let u = (t_rx_s - a.t_rx_s) / (b.t_rx_s - a.t_rx_s);
+    Some(a.pseudorange_m + u * (b.pseudorange_m - a.pseudorange_m))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn bit_and_frame_sync_are_right_in_every_trial_at_30_dbhz() {
+    // 10 ms coherent x 10 finds 30 dB-Hz signals (the 1 ms default does not); the search is
+    // limited to the simulated PRNs to keep the test short.
+    let acq = AcqConfig {
+        coherent_ms: 10,
+        noncoherent: 10,
+        doppler_max_hz: 5000.0,
+        ..AcqConfig::default()
+    };
+    let mut failures = Vec::new();
+    for seed in SYNC_SEEDS {
+        let scn = scenario(seed, SYNC_START_TOW_S, SYNC_DURATION_S, SYNC_CN0_DBHZ);
+        let (sim, path, truth) = simulate(&scn, &format!("lnav_sim_decode_sync_{seed}"));
+        let prns: Vec<Prn> = sim.satellites.iter().map(|s| s.eph.prn).collect();
+        let (got, report) = process(&path, acq.clone(), prns.clone());
+        let mut worst_m = 0.0f64;
+        for prn in &prns {
+            let ch = report.channels.iter().find(|c| c.prn == prn.0);
+            match ch {
+                None => failures.push(format!("seed {seed} {prn}: not acquired")),
+                Some(c) if !c.bit_sync => failures.push(format!("seed {seed} {prn}: no bit sync")),
+                Some(_) if !got.anchors.contains_key(prn) => {
+                    failures.push(format!("seed {seed} {prn}: no frame sync (TOW anchor)"))
+                }
+                Some(_) => {}
+            }
+        }
+        let mut checked = 0usize;
+        for ep in &got.epochs {
+            let Some(sample) = ep.sample else { continue };
+            let t_rx_s = sample.0 as f64 / FS_HZ;
+            let mut diffs: Vec<(Prn, f64)> = ep
+                .sats
+                .iter()
+                .filter_map(|o| {
+                    truth_pseudorange_m(&truth, o.prn, t_rx_s).map(|t| (o.prn, o.pseudorange_m - t))
+                })
+                .collect();
+            if diffs.len() < 2 {
+                continue;
+            }
+            let common = median(&mut diffs.iter().map(|d| d.1).collect::<Vec<_>>());
+            for (prn, d) in diffs.drain(..) {
+                let r = d - common;
+                worst_m = worst_m.max(r.abs());
+                checked += 1;
+                if r.abs() > MAX_SYNC_RESIDUAL_M {
+                    failures.push(format!(
+                        "seed {seed} {prn} at {t_rx_s:.1} s: residual {r:.1} m ({:.3} ms)",
+                        r / SPEED_OF_LIGHT_M_S * 1e3
+                    ));
+                }
+            }
+        }
+        eprintln!(
+            "seed {seed}: {} satellites, {checked} pseudoranges checked, worst residual {worst_m:.2} m",
+            prns.len()
+        );
+        for c in &report.channels {
+            let tl = got.timeline.get(&Prn(c.prn));
+            eprintln!(
+                "  G{:02}: tracked {:.1} s, C/N0 {:.1}, subframes {}, anchors {}, bit sync at {:?} s, \
+                 bit-aligned at {:?} s, frame sync at {:?} s, {} phase-lock drops",
+                c.prn,
+                c.tracked_s,
+                c.cn0_dbhz_mean.unwrap_or(f64::NAN),
+                c.subframes_decoded,
+                got.anchors.get(&Prn(c.prn)).copied().unwrap_or(0),
+                tl.and_then(|t| t.bit_sync_s),
+                tl.and_then(|t| t.narrow_s),
+                tl.and_then(|t| t.frame_sync_s),
+                tl.map_or(0, |t| t.phase_lock_drops)
+            );
+        }
+        if checked == 0 {
+            failures.push(format!("seed {seed}: no observation epoch formed"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
 }

@@ -15,6 +15,14 @@
 //! test fails (NCOs coast at the last frequency while a narrow local search runs every
 //! `reacq.interval_ms`) -> `PullIn` on a hit ; `Idle` after too many failed attempts.
 //!
+//! Weak signals (noise-reference C/N0 below `weak_cn0_dbhz`, e.g. 30 dB-Hz where a 1 ms
+//! prompt has an SNR of 0 dB): `PullIn` restarts from its initial Doppler with 5 ms
+//! integrations, the narrow PLL and the Costas FLL, and `Tracking` keeps the 5 ms
+//! integrations, so the carrier stays phase-locked while the bit-sync histogram fills from
+//! the 1 ms prompts. The phase-lock detector always works on 10 ms sums (whole bits after bit
+//! sync), and in `BitSynced` a phase-lock failure first becomes a "weak lock" (loops and bits
+//! carry on, carrier phase flagged) for `weak_lock_max_ms` before the pull-in restarts.
+//!
 //! The loops are separate from the correlator: [`TrackingChannel::integrate`] takes any
 //! [`NcoCommand`] (vector / ultra-tight steering), and [`TrackingChannel::process`] is the
 //! scalar-loop driver that produces the command from the discriminators.
@@ -32,6 +40,9 @@ use crate::tracking::reacq::{local_search, ReacqConfig};
 use crate::units::SampleIndex;
 use num_complex::{Complex32, Complex64};
 use serde::Serialize;
+
+/// Hysteresis of the weak-signal settings: they are left above `weak_cn0_dbhz` plus this, dB.
+const WEAK_EXIT_MARGIN_DB: f64 = 4.0;
 
 /// Loop bandwidths, spacing and integration of one channel phase.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -70,6 +81,15 @@ pub struct ChannelConfig {
     /// (5: the Costas FLL's false-lock points are +-1/(2T) = +-100 Hz away, far outside the
     /// narrow FLL's residual error; 20 ms would put them at +-25 Hz).
     pub weak_pull_in_coherent_ms: u32,
+    /// Below this noise-reference C/N0 the channel uses its weak-signal settings, dB-Hz (34;
+    /// left again above it plus 4 dB, in `Tracking` only). At 30 dB-Hz a 1 ms prompt has an
+    /// SNR of 0 dB: the 1 ms atan2 FLL then wanders by some 30 Hz rms (uniform discriminator
+    /// output over +-500 Hz through a 6 Hz loop) and the 1 ms Costas PLL slips. The weak
+    /// settings pull in and track with `weak_pull_in_coherent_ms` integrations (not yet
+    /// aligned to bits: a data transition inside one costs amplitude, not phase), the narrow
+    /// PLL and the Costas FLL, restarting from the Doppler the pull-in began with, and keep
+    /// feeding the bit synchroniser from the 1 ms prompts.
+    pub weak_cn0_dbhz: f64,
     /// Minimum pull-in duration before phase lock is accepted, ms (200).
     pub min_pull_in_ms: u32,
     /// Time in `Tracking` before the narrow settings apply (lets the wide DLL converge), ms
@@ -77,6 +97,19 @@ pub struct ChannelConfig {
     pub min_track_before_narrow_ms: u32,
     /// Lock-test window, ms (100).
     pub lock_window_ms: u32,
+    /// Coherent sums the phase-lock detector is formed from before bit sync, ms (10; after
+    /// bit sync it uses whole bits, 20 ms aligned to the edges). Van Dierendonck's NBD/NBP
+    /// is a ratio of narrow-band sums: its spread over a window of total energy E falls with
+    /// the SNR of each sum, sqrt(8 / N) / SNR for N sums, so at 30 dB-Hz a 100 ms window of
+    /// 1 ms sums spreads by 0.14 (and the noise correction of 1 ms sums is as large as the
+    /// signal), of 10 ms sums by 0.045, of 20 ms sums by 0.03. A sum that straddles a data
+    /// transition loses amplitude, not phase, so the ratio stays unbiased.
+    pub pld_coherent_ms: u32,
+    /// After bit sync, a phase-lock failure keeps the loops and the bit-aligned integration
+    /// running ("weak lock": bits are still emitted, so the frame decoder's bit count stays
+    /// continuous; the carrier phase is flagged as not locked) for up to this long before
+    /// falling back to the pull-in, ms (2000).
+    pub weak_lock_max_ms: u32,
     /// Signal-present threshold on the noise-reference C/N0, dB-Hz (25).
     pub lock_cn0_dbhz: f64,
     /// Consecutive failing windows that declare loss of lock (3).
@@ -118,9 +151,12 @@ impl ChannelConfig {
             fll_narrow_bn_hz: 4.0,
             fll_wide_exit_hz: 15.0,
             weak_pull_in_coherent_ms: 5,
+            weak_cn0_dbhz: 34.0,
             min_pull_in_ms: 200,
             min_track_before_narrow_ms: 500,
             lock_window_ms: 100,
+            pld_coherent_ms: 10,
+            weak_lock_max_ms: 2000,
             lock_cn0_dbhz: 25.0,
             lost_windows: 3,
             pld_threshold: 0.6,
@@ -147,10 +183,10 @@ impl ChannelConfig {
                 return Err(ChannelError::Bandwidth);
             }
         }
-        if CODE_PERIODS_PER_BIT % self.weak_pull_in_coherent_ms.max(1) != 0 {
-            return Err(ChannelError::CoherentNotDivisor {
-                coherent_ms: self.weak_pull_in_coherent_ms,
-            });
+        for ms in [self.weak_pull_in_coherent_ms, self.pld_coherent_ms] {
+            if ms == 0 || CODE_PERIODS_PER_BIT % ms != 0 {
+                return Err(ChannelError::CoherentNotDivisor { coherent_ms: ms });
+            }
         }
         if self.pull_in.coherent_ms != 1 || self.track.coherent_ms != 1 {
             return Err(ChannelError::CoherentNotDivisor {
@@ -315,6 +351,13 @@ pub struct TrackingChannel {
     bit_periods: u32,
     noise_ref: NoiseReferenceCn0,
     pld: PhaseLockDetector,
+    pld_sum: Complex64,
+    pld_periods: u32,
+    weak: bool,
+    weak_ms: u64,
+    weak_signal: bool,
+    weak_aligned: bool,
+    pull_in_doppler_hz: f64,
     m2m4: M2m4,
     nwpr: Nwpr,
     nwpr_aligned: bool,
@@ -371,6 +414,13 @@ impl TrackingChannel {
             bit_periods: 0,
             noise_ref: NoiseReferenceCn0::new(lw, 1e-3, 0.05),
             pld: PhaseLockDetector::new(lw),
+            pld_sum: Complex64::new(0.0, 0.0),
+            pld_periods: 0,
+            weak: false,
+            weak_ms: 0,
+            weak_signal: false,
+            weak_aligned: false,
+            pull_in_doppler_hz: init.doppler_hz,
             m2m4: M2m4::new(cfg.cn0_window_ms as usize, 1e-3),
             nwpr: Nwpr::new(20, (cfg.cn0_window_ms / 20) as usize, 1e-3),
             nwpr_aligned: false,
@@ -441,12 +491,34 @@ impl TrackingChannel {
             _ => {
                 self.state = state;
                 self.ms_in_state = 0;
+                self.weak = false;
+                self.weak_ms = 0;
                 return;
             }
         };
+        self.weak = false;
+        self.weak_ms = 0;
         self.carrier.set_bandwidths(s.pll_bn_hz, s.fll_bn_hz);
         self.code.set_bandwidth(s.dll_bn_hz);
-        if state == ChannelState::PullIn {
+        let weak_signal = self.weak_signal && state != ChannelState::BitSynced;
+        if weak_signal {
+            // Weak signal: narrow PLL on longer integrations, Costas FLL while pulling in.
+            let fll_bn_hz = if state == ChannelState::PullIn {
+                self.cfg.fll_narrow_bn_hz
+            } else {
+                0.0
+            };
+            self.fll_wide = false;
+            self.carrier
+                .set_bandwidths(self.cfg.narrow.pll_bn_hz, fll_bn_hz);
+            self.carrier.fll_order = LoopOrder::Second;
+            self.code.order = if state == ChannelState::PullIn {
+                LoopOrder::First
+            } else {
+                LoopOrder::Second
+            };
+        } else if state == ChannelState::PullIn {
+            self.pull_in_doppler_hz = self.carrier.frequency_hz();
             // Wide pull-in: first-order FLL alone; the PLL joins when the FLL hands over.
             self.fll_wide = true;
             self.fll_err_avg = 0.0;
@@ -463,8 +535,11 @@ impl TrackingChannel {
         // Settings were validated in `new`, so these cannot fail.
         let _ = self.corr.set_early_offset_chips(s.early_offset_chips);
         let align = self.bit_residue.unwrap_or(0) as u64;
+        self.weak_aligned = self.bit_residue.is_some();
         let n = if state == ChannelState::BitSynced {
             s.coherent_ms
+        } else if weak_signal {
+            self.cfg.weak_pull_in_coherent_ms
         } else {
             1
         };
@@ -564,6 +639,7 @@ impl TrackingChannel {
         let t_s = c.samples as f64 / self.cfg.fs_hz;
         let periods = c.periods.max(1);
         let noise_per_period = c.noise.norm_sqr() / periods as f64;
+        let mut switch_weak = None;
         for k in 0..c.periods as usize {
             let z = c.prompt_per_period[k];
             let p = Complex64::new(z.re as f64, z.im as f64);
@@ -577,6 +653,19 @@ impl TrackingChannel {
                 self.cn0_noise_ref = Some(v);
                 let present = v >= self.cfg.lock_cn0_dbhz;
                 self.code_lock.update(present);
+                let weak = if self.weak_signal {
+                    v < self.cfg.weak_cn0_dbhz + WEAK_EXIT_MARGIN_DB
+                } else {
+                    v < self.cfg.weak_cn0_dbhz
+                };
+                let switchable = match self.state {
+                    ChannelState::PullIn => weak,
+                    ChannelState::Tracking => true,
+                    _ => false,
+                };
+                if weak != self.weak_signal && switchable && present {
+                    switch_weak = Some(weak);
+                }
             }
             if self.state == ChannelState::Lost {
                 continue;
@@ -588,7 +677,8 @@ impl TrackingChannel {
                 let freq_locked = self.state == ChannelState::Tracking
                     || (self.state == ChannelState::PullIn && !self.fll_wide);
                 if freq_locked {
-                    if let Some(r) = self.bitsync.push(period, p) {
+                    let coherent = self.phase_locked();
+                    if let Some(r) = self.bitsync.push(period, p, coherent) {
                         self.bit_residue = Some(r);
                     }
                 }
@@ -606,7 +696,8 @@ impl TrackingChannel {
                 }
                 if at_edge {
                     if let Some((bp, bs)) = self.bit_start {
-                        if self.bit_periods == CODE_PERIODS_PER_BIT && self.phase_locked() {
+                        let timed = self.phase_locked() || self.weak;
+                        if self.bit_periods == CODE_PERIODS_PER_BIT && timed {
                             out.bits.push(HardBit {
                                 sample: bs,
                                 period: bp,
@@ -629,11 +720,39 @@ impl TrackingChannel {
                 self.bit_periods += 1;
             }
         }
+        if let Some(weak) = switch_weak {
+            self.weak_signal = weak;
+            if self.state == ChannelState::PullIn && self.fll_wide {
+                // The 1 ms wide FLL only added noise: restart from the pull-in's Doppler.
+                self.carrier.reset(self.pull_in_doppler_hz);
+            }
+            self.set_phase(self.state);
+        }
         if c.complete {
-            let noise = self.noise_ref.noise_power().unwrap_or(noise_per_period) * periods as f64;
-            if let Some(v) = self.pld.push(c.prompt, noise, periods as usize) {
-                self.last_pld = Some(v);
-                self.phase_lock.update(v >= self.cfg.pld_threshold);
+            // Phase-lock detector over coherent sums of `pld_coherent_ms` (whole data bits
+            // after bit sync).
+            let noise_1ms = self.noise_ref.noise_power().unwrap_or(noise_per_period);
+            let (block, r) = match self.bit_residue {
+                Some(r) => (CODE_PERIODS_PER_BIT as u64, r as u64),
+                None => (self.cfg.pld_coherent_ms as u64, 0),
+            };
+            for k in 0..c.periods as usize {
+                let z = c.prompt_per_period[k];
+                self.pld_sum += Complex64::new(z.re as f64, z.im as f64);
+                self.pld_periods += 1;
+                let next = c.first_period + k as u64 + 1;
+                if (next + CODE_PERIODS_PER_BIT as u64 - r) % block == 0 {
+                    let n = self.pld_periods;
+                    let sum = std::mem::replace(&mut self.pld_sum, Complex64::new(0.0, 0.0));
+                    self.pld_periods = 0;
+                    if let Some(v) = self.pld.push(sum, noise_1ms * n as f64, n as usize) {
+                        self.last_pld = Some(v);
+                        self.phase_lock.update(v >= self.cfg.pld_threshold);
+                    }
+                }
+            }
+            if self.weak {
+                self.weak_ms += c.periods as u64;
             }
         }
         // Discriminators.
@@ -677,8 +796,9 @@ impl TrackingChannel {
                     self.enter_lost();
                 } else if self.state == ChannelState::PullIn {
                     if self.ms_in_state >= self.cfg.min_pull_in_ms as u64 && self.phase_lock.get() {
-                        // The weak-signal path (bit-aligned pull-in) goes straight to narrow.
-                        let next = if self.corr.coherent_periods() > 1 {
+                        // The bit-aligned pull-in goes straight to narrow.
+                        let next = if self.bit_residue.is_some() && self.corr.coherent_periods() > 1
+                        {
                             ChannelState::BitSynced
                         } else {
                             ChannelState::Tracking
@@ -686,7 +806,7 @@ impl TrackingChannel {
                         self.set_phase(next);
                     } else if !self.fll_wide
                         && self.bit_residue.is_some()
-                        && self.corr.coherent_periods() == 1
+                        && (self.corr.coherent_periods() == 1 || !self.weak_aligned)
                     {
                         // Weak signal: FLL-locked bit sync came first; pull the PLL in with
                         // bit-aligned coherent integration (narrow PLL, Costas FLL on
@@ -696,11 +816,28 @@ impl TrackingChannel {
                         let _ = self
                             .corr
                             .set_integration(self.cfg.weak_pull_in_coherent_ms, r);
+                        self.weak_aligned = true;
                         self.carrier
                             .set_bandwidths(n.pll_bn_hz, self.cfg.fll_narrow_bn_hz);
                     }
                 } else if !self.phase_lock.get() {
-                    self.set_phase(ChannelState::PullIn);
+                    if self.state == ChannelState::BitSynced
+                        && self.weak_ms < self.cfg.weak_lock_max_ms as u64
+                    {
+                        // Weak lock: the signal is present and the bits are timed; the PLD
+                        // dips below its threshold when the phase error (thermal plus
+                        // oscillator noise, some 15 degrees rms at 30 dB-Hz) makes an
+                        // excursion. The loop carries on unchanged and bits keep flowing (the
+                        // frame decoder's parity catches any that a slip corrupts).
+                        self.weak = true;
+                    } else {
+                        self.set_phase(ChannelState::PullIn);
+                    }
+                } else if self.weak {
+                    // Phase lock regained: the carrier phase may have slipped meanwhile.
+                    self.weak = false;
+                    self.weak_ms = 0;
+                    self.lock_count += 1;
                 } else if self.state == ChannelState::Tracking
                     && self.bit_residue.is_some()
                     && self.ms_in_state >= self.cfg.min_track_before_narrow_ms as u64
@@ -756,6 +893,7 @@ impl TrackingChannel {
 
     fn enter_lost(&mut self) {
         self.set_phase(ChannelState::Lost);
+        self.weak_signal = false;
         let _ = self.corr.set_integration(1, 0);
         self.phase_lock.set(false);
         self.bit_start = None;
