@@ -96,7 +96,7 @@ struct Timeline {
     bit_sync_s: Option<f64>,
     narrow_s: Option<f64>,
     frame_sync_s: Option<f64>,
-    phase_lock_drops: usize,
+    phase_lock_drops: Vec<f64>,
     was_locked: bool,
 }
 
@@ -127,7 +127,7 @@ impl ReceiverSink for Collect {
                 tl.narrow_s.get_or_insert(t_s);
             }
             if tl.was_locked && !e.phase_lock {
-                tl.phase_lock_drops += 1;
+                tl.phase_lock_drops.push(t_s);
             }
             tl.was_locked = e.phase_lock;
         }
@@ -324,7 +324,7 @@ fn bit_and_frame_sync_are_right_in_every_trial_at_30_dbhz() {
             let tl = got.timeline.get(&Prn(c.prn));
             eprintln!(
                 "  G{:02}: tracked {:.1} s, C/N0 {:.1}, subframes {}, anchors {}, bit sync at {:?} s, \
-                 bit-aligned at {:?} s, frame sync at {:?} s, {} phase-lock drops",
+                 bit-aligned at {:?} s, frame sync at {:?} s, parity failures {}, phase lock dropped at {:.1?} s",
                 c.prn,
                 c.tracked_s,
                 c.cn0_dbhz_mean.unwrap_or(f64::NAN),
@@ -333,7 +333,8 @@ fn bit_and_frame_sync_are_right_in_every_trial_at_30_dbhz() {
                 tl.and_then(|t| t.bit_sync_s),
                 tl.and_then(|t| t.narrow_s),
                 tl.and_then(|t| t.frame_sync_s),
-                tl.map_or(0, |t| t.phase_lock_drops)
+                c.parity_failures,
+                tl.map_or(&[][..], |t| &t.phase_lock_drops[..])
             );
         }
         if checked == 0 {
