@@ -27,7 +27,7 @@
 //! the (sub-millisecond) clock offset, i.e. RINEX `RCV CLOCK OFFS APPL` = 0. The carrier
 //! phase is `-(NCO phase) + 0.5` when the decoder reports inverted polarity (the Costas
 //! half-cycle), with LLI bit 1 set while the polarity is unknown and LLI bit 0 at the first
-//! epoch after a re-lock or loss of phase lock.
+//! epoch after a re-lock, a loss of phase lock or a polarity change (a half-cycle slip).
 
 use crate::navdata::lnav::{NavEvent, Polarity};
 use crate::observables::{ObservationEpoch, SatObservation, LLI_HALF_CYCLE, LLI_SLIP};
@@ -102,6 +102,8 @@ struct ChannelObs {
     bits: VecDeque<(SampleIndex, u64)>,
     anchor: Option<Anchor>,
     polarity: Option<Polarity>,
+    /// The decoder reported the other polarity since the last epoch: a half-cycle slip.
+    polarity_flipped: bool,
     last_lock_count: Option<u32>,
     was_phase_locked: bool,
     /// Carrier NCO phase (cycles) at the previous epoch and its sample, for the Doppler.
@@ -131,6 +133,7 @@ impl ObservablesBuilder {
                     bits: VecDeque::with_capacity(BIT_HISTORY + 1),
                     anchor: None,
                     polarity: None,
+                    polarity_flipped: false,
                     last_lock_count: None,
                     was_phase_locked: false,
                     last_carrier: None,
@@ -195,6 +198,7 @@ impl ObservablesBuilder {
                     period,
                     start_tow_s: *start_tow_s,
                 });
+                c.polarity_flipped |= c.polarity.is_some_and(|p| p != *polarity);
                 c.polarity = Some(*polarity);
             }
             if let Some(w) = week {
@@ -258,7 +262,7 @@ impl ObservablesBuilder {
             let slip = match c.last_lock_count {
                 Some(n) => n != s.lock_count || (c.was_phase_locked && !s.phase_locked),
                 None => false,
-            };
+            } || std::mem::take(&mut c.polarity_flipped);
             c.last_lock_count = Some(s.lock_count);
             c.was_phase_locked = s.phase_locked;
             // Doppler as the mean carrier NCO rate since the previous epoch when the carrier

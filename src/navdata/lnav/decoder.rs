@@ -46,6 +46,16 @@ pub enum Polarity {
     Inverted,
 }
 
+impl Polarity {
+    /// The other polarity (after a Costas half-cycle slip).
+    pub fn flipped(self) -> Polarity {
+        match self {
+            Polarity::Upright => Polarity::Inverted,
+            Polarity::Inverted => Polarity::Upright,
+        }
+    }
+}
+
 /// What the decoder reports.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum NavEvent {
@@ -243,17 +253,31 @@ impl FrameDecoder {
         }
         let cand = self.total_bits - span;
         for pol in [Polarity::Upright, Polarity::Inverted] {
-            let next_preamble = self.bits(cand + SUBFRAME_BITS as u64, 8, pol);
-            if next_preamble == Some(PREAMBLE) && self.header_valid(cand, pol).is_some() {
-                self.polarity = pol;
-                self.consecutive_failures = 0;
-                self.state = State::Locked {
-                    start: cand + SUBFRAME_BITS as u64,
-                    header_ok: false,
-                };
-                self.process_subframe(cand, true);
-                return;
+            if self.header_valid(cand, pol).is_none() {
+                continue;
             }
+            // The next preamble confirms the 300-bit spacing in either polarity: a Costas
+            // half-cycle slip inside the subframe inverts the bits after it (IS-GPS-200
+            // 20.3.5.2: the parity algorithm itself is polarity-transparent through D30*).
+            let next_pol = match self.bits(cand + SUBFRAME_BITS as u64, 8, pol) {
+                Some(PREAMBLE) => pol,
+                Some(v) if v == !PREAMBLE & 0xFF => pol.flipped(),
+                _ => continue,
+            };
+            self.polarity = pol;
+            self.consecutive_failures = 0;
+            self.state = State::Locked {
+                start: cand + SUBFRAME_BITS as u64,
+                header_ok: false,
+            };
+            // A subframe whose later words fail parity is dropped (and counted), but its
+            // TLM and HOW passed parity and the next preamble confirms the frame: the TOW
+            // anchor is as sound as one from a header after synchronisation.
+            if !self.process_subframe(cand, true) {
+                self.emit_anchor(cand);
+            }
+            self.polarity = next_pol;
+            return;
         }
     }
 
@@ -262,10 +286,7 @@ impl FrameDecoder {
         if received == 2 * WORD_BITS as u64 {
             let mut ok = self.header_valid(start, self.polarity).is_some();
             if !ok {
-                let other = match self.polarity {
-                    Polarity::Upright => Polarity::Inverted,
-                    Polarity::Inverted => Polarity::Upright,
-                };
+                let other = self.polarity.flipped();
                 if self.header_valid(start, other).is_some() {
                     self.polarity = other;
                     ok = true;
