@@ -359,6 +359,8 @@ struct ConfigSummary {
 #[derive(Debug, Serialize)]
 struct AcquiredSummary {
     prn: u8,
+    /// Time of the search from the first sample, s.
+    at_s: f64,
     doppler_hz: f64,
     code_phase_chips: f64,
     cn0_dbhz: f64,
@@ -374,6 +376,8 @@ struct NotFoundSummary {
 #[derive(Debug, Serialize)]
 struct SatellitesSummary {
     acquired: Vec<AcquiredSummary>,
+    /// Found by the periodic searches (not visible or too weak at the start, or lost).
+    acquired_later: Vec<AcquiredSummary>,
     not_found: Vec<NotFoundSummary>,
     tracked: Vec<crate::receiver::ChannelReport>,
 }
@@ -575,6 +579,14 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         progress,
     };
     let report: RunReport = crate::receiver::run(&mut src, &cfg, assist.as_ref(), &mut sink)?;
+    let acquired_summary = |a: &crate::acquisition::AcqResult| AcquiredSummary {
+        prn: a.prn.0,
+        at_s: a.at.0 as f64 / report.fs_hz,
+        doppler_hz: a.doppler_hz,
+        code_phase_chips: a.code_phase_chips,
+        cn0_dbhz: a.cn0_dbhz,
+        metric: a.metric,
+    };
     if let Some(pb) = &sink.progress {
         pb.finish_and_clear();
     }
@@ -662,17 +674,8 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             pvt,
         },
         satellites: SatellitesSummary {
-            acquired: report
-                .acquired
-                .iter()
-                .map(|a| AcquiredSummary {
-                    prn: a.prn.0,
-                    doppler_hz: a.doppler_hz,
-                    code_phase_chips: a.code_phase_chips,
-                    cn0_dbhz: a.cn0_dbhz,
-                    metric: a.metric,
-                })
-                .collect(),
+            acquired: report.acquired.iter().map(acquired_summary).collect(),
+            acquired_later: report.acquired_later.iter().map(acquired_summary).collect(),
             not_found: report
                 .not_found
                 .iter()

@@ -12,27 +12,42 @@
 //! ed., ch. 8 (receiver architecture).
 //!
 //! Stage chain: cold acquisition on the first samples -> one tracking channel per satellite
-//! found (parallel over channels, [`Runner`]) -> an LNAV [`FrameDecoder`] per channel ->
+//! found (parallel over channels) -> an LNAV [`FrameDecoder`] per channel ->
 //! [`ObservablesBuilder`] at every `obs_interval_ms` (all channels at the same sample) ->
 //! [`PvtSolver`] (raw, and on Hatch-smoothed pseudoranges when smoothing is on). With an
 //! assisting navigation file the first fix comes as soon as the time of week is known;
 //! otherwise once four satellites have decoded subframes 1-3.
+//!
+//! Channel management: a channel that loses lock re-acquires in a narrow window by itself
+//! (tracking's local search, for up to `max_attempts x interval_ms` of the tracking
+//! re-acquisition settings, 30 s by default) and then goes idle. Every `search_interval_ms`
+//! the receiver runs a cold search ([`Acquirer::search`]) on the next samples for the PRNs
+//! that have no active channel, when a channel slot is free (fewer than `max_channels` active,
+//! idle slots are reused); the strongest detections start new channels at the searched
+//! sample. Searches happen at fixed sample positions, so a run is deterministic whatever the
+//! thread count. A channel started this way gives observations only from its first TOW anchor
+//! (its slot's old anchor is not valid for the new code-period count), and its first
+//! observation carries the loss-of-lock flag.
 
 use crate::acquisition::{AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer};
+use crate::dsp::SampleBlock;
 use crate::io::rinex::nav::NavFile;
 use crate::io::{IoError, SampleSource};
 use crate::navdata::lnav::{FrameDecoder, NavEvent};
 use crate::navdata::{EphemerisStore, IonoParams, UtcParams};
 use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
-use crate::observables::ObservationEpoch;
+use crate::observables::{ObservationEpoch, LLI_SLIP};
 use crate::pvt::{ConfigError, HatchConfig, HatchFilter, PvtConfig, PvtSolution, PvtSolver};
 use crate::signal::Prn;
 use crate::time::GpsTime;
-use crate::tracking::{ChannelConfig, ChannelError, ChannelInit, ChannelOutput, Runner};
+use crate::tracking::{
+    ChannelConfig, ChannelError, ChannelInit, ChannelOutput, ChannelState, TrackingChannel,
+};
 use crate::units::SampleIndex;
 use num_complex::Complex32;
+use rayon::prelude::*;
 use serde::Serialize;
-use std::cell::RefCell;
+use std::collections::BTreeMap;
 
 /// Which solution a PVT record is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -67,6 +82,9 @@ pub struct ReceiverConfig {
     pub obs_interval_ms: u32,
     /// Block of samples handed to the channels at a time, ms. Default 20.
     pub block_ms: u32,
+    /// Interval of the search for satellites without a channel (not found at the start, or
+    /// lost and idle), ms of signal; 0 turns it off. Default 5000.
+    pub search_interval_ms: u32,
     /// Reference week for the 10-bit week rollover and the receive time until a subframe 1
     /// gives the full week.
     pub reference_week: i32,
@@ -85,6 +103,7 @@ impl ReceiverConfig {
             max_channels: 12,
             obs_interval_ms: 100,
             block_ms: 20,
+            search_interval_ms: 5000,
             reference_week,
             pvt: Some(PvtConfig::default()),
             smoothing: Some(HatchConfig::default()),
@@ -115,6 +134,13 @@ impl ReceiverConfig {
         }
         if !(1..=1000).contains(&self.block_ms) {
             return bad("block_ms", "1 to 1000 ms", self.block_ms.to_string());
+        }
+        if self.search_interval_ms != 0 && !(100..=3_600_000).contains(&self.search_interval_ms) {
+            return bad(
+                "search_interval_ms",
+                "0 (off) or 100 to 3600000 ms",
+                self.search_interval_ms.to_string(),
+            );
         }
         self.acquisition.validate()?;
         if let Some(p) = &self.pvt {
@@ -167,13 +193,17 @@ pub trait ReceiverSink {
 pub struct NullSink;
 impl ReceiverSink for NullSink {}
 
-/// One channel's summary.
+/// One satellite's summary (over all the channels that tracked it).
 #[derive(Debug, Clone, Serialize)]
 pub struct ChannelReport {
     pub prn: u8,
-    /// Acquisition Doppler, Hz, and its C/N0 estimate, dB-Hz.
+    /// First acquisition: Doppler, Hz, and its C/N0 estimate, dB-Hz.
     pub acq_doppler_hz: f64,
     pub acq_cn0_dbhz: f64,
+    /// Time of the first acquisition from the first sample, s.
+    pub acquired_at_s: f64,
+    /// Acquisitions (1 + later searches that restarted it after it went idle).
+    pub acquisitions: u32,
     /// Time with phase lock, s.
     pub tracked_s: f64,
     /// Mean reported C/N0 over the run, dB-Hz.
@@ -193,8 +223,10 @@ pub struct RunReport {
     pub signal_s: f64,
     /// Satellites found by the cold search (sorted by PRN).
     pub acquired: Vec<AcqResult>,
-    /// Satellites searched but not found, with their best metric.
+    /// Satellites searched but not found at the start, with their best metric.
     pub not_found: Vec<(Prn, f64)>,
+    /// Satellites found by the periodic searches, in the order found.
+    pub acquired_later: Vec<AcqResult>,
     pub channels: Vec<ChannelReport>,
     /// Observation epochs formed.
     pub epochs: usize,
@@ -208,6 +240,26 @@ pub struct RunReport {
     pub utc: Option<UtcParams>,
 }
 
+/// Per-satellite run statistics.
+#[derive(Debug, Clone)]
+struct SatStats {
+    first: AcqResult,
+    acquisitions: u32,
+    tracked_s: f64,
+    cn0_sum: f64,
+    cn0_n: usize,
+    subframes: u64,
+    parity_failures: u64,
+    ephemeris: bool,
+    bit_sync: bool,
+}
+
+/// One channel slot: its tracking channel and its per-block output.
+struct Slot {
+    channel: TrackingChannel,
+    output: ChannelOutput,
+}
+
 struct State<'a> {
     decoders: Vec<FrameDecoder>,
     obs: ObservablesBuilder,
@@ -217,13 +269,18 @@ struct State<'a> {
     utc: Option<UtcParams>,
     raw: Option<PvtSolver>,
     smooth: Option<(PvtSolver, HatchFilter)>,
+    /// Per slot: the satellite, whether its observations wait for a first TOW anchor (a
+    /// restarted slot), and whether its next observation carries the loss-of-lock flag.
     prns: Vec<Prn>,
-    tracked_s: Vec<f64>,
-    cn0_sum: Vec<(f64, usize)>,
+    awaiting_anchor: Vec<bool>,
+    slip_pending: Vec<bool>,
+    sats: BTreeMap<u8, SatStats>,
     epochs: usize,
     fixes_raw: usize,
     fixes_smoothed: usize,
     ttff: Option<SampleIndex>,
+    reference: GpsTime,
+    max_channels: usize,
     sink: &'a mut dyn ReceiverSink,
 }
 
@@ -243,13 +300,11 @@ pub fn run(
     let start = src.position();
     let mut head = vec![Complex32::new(0.0, 0.0); acq.samples_needed()];
     let n = src.try_read_at(start, &mut head)?;
-    head.truncate(n);
-    let outcomes = if head.len() < acq.samples_needed() {
+    let outcomes = if n < acq.samples_needed() {
         Vec::new()
     } else {
         acq.cold(&head, start, &cfg.prns)?
     };
-    drop(head);
     let mut acquired: Vec<AcqResult> = outcomes.iter().filter_map(|o| o.found()).cloned().collect();
     let not_found: Vec<(Prn, f64)> = outcomes
         .iter()
@@ -263,20 +318,12 @@ pub fn run(
         acquired.truncate(cfg.max_channels);
         acquired.sort_by_key(|a| a.prn);
     }
-    let inits: Vec<ChannelInit> = acquired
-        .iter()
-        .map(|r| ChannelInit {
-            prn: r.prn,
-            at: r.at,
-            code_phase_chips: r.code_phase_chips,
-            doppler_hz: r.doppler_hz,
-        })
-        .collect();
     let mut report = RunReport {
         fs_hz: fs,
         signal_s: 0.0,
         acquired: acquired.clone(),
         not_found,
+        acquired_later: Vec::new(),
         channels: Vec::new(),
         epochs: 0,
         fixes_raw: 0,
@@ -286,10 +333,11 @@ pub fn run(
         iono: assist.and_then(|a| a.iono),
         utc: assist.and_then(|a| a.utc),
     };
-    if inits.is_empty() {
+    if acquired.is_empty() && cfg.search_interval_ms == 0 {
         return Ok(report);
     }
-    let mut runner = Runner::new(&ChannelConfig::new(fs), &inits)?;
+    let ch_cfg = ChannelConfig::new(fs);
+    ch_cfg.validate()?;
     let reference = GpsTime::new(cfg.reference_week, 0.0);
     let iono = report.iono;
     let make_solver = |p: &PvtConfig| PvtSolver::new(p.clone(), iono);
@@ -298,39 +346,76 @@ pub fn run(
         (Some(p), Some(h)) => Some((make_solver(p)?, HatchFilter::new(*h))),
         _ => None,
     };
-    let state = RefCell::new(State {
-        decoders: inits
-            .iter()
-            .map(|i| FrameDecoder::new(i.prn, reference))
-            .collect(),
-        obs: ObservablesBuilder::new(inits.len(), fs, cfg.reference_week),
+    let mut st = State {
+        decoders: Vec::new(),
+        obs: ObservablesBuilder::new(cfg.max_channels, fs, cfg.reference_week),
         store: assist.map(NavFile::store).unwrap_or_default(),
         decoded: EphemerisStore::new(),
         iono,
         utc: report.utc,
         raw,
         smooth,
-        prns: inits.iter().map(|i| i.prn).collect(),
-        tracked_s: vec![0.0; inits.len()],
-        cn0_sum: vec![(0.0, 0); inits.len()],
+        prns: Vec::new(),
+        awaiting_anchor: Vec::new(),
+        slip_pending: Vec::new(),
+        sats: BTreeMap::new(),
         epochs: 0,
         fixes_raw: 0,
         fixes_smoothed: 0,
         ttff: None,
+        reference,
+        max_channels: cfg.max_channels,
         sink,
-    });
-    let epoch_samples = (fs * cfg.obs_interval_ms as f64 * 1e-3).round() as u64;
-    let total = runner.run_source_epochs(
-        src,
-        cfg.block_ms,
-        Some(epoch_samples),
-        |_, outs| state.borrow_mut().on_block(outs, fs),
-        |sample, chans| {
-            let snaps: Vec<ChannelSnapshot> = chans.iter().map(ChannelSnapshot::of).collect();
-            state.borrow_mut().on_epoch(sample, &snaps);
-        },
-    )?;
-    let st = state.into_inner();
+    };
+    let mut slots: Vec<Slot> = Vec::new();
+    for a in &acquired {
+        st.start_channel(&mut slots, &ch_cfg, a)?;
+    }
+
+    let block_n = ((fs * cfg.block_ms as f64 * 1e-3) as usize).max(1);
+    let epoch_n = ((fs * cfg.obs_interval_ms as f64 * 1e-3).round() as u64).max(1);
+    let search_n = (fs * cfg.search_interval_ms as f64 * 1e-3).round() as u64;
+    let mut next_search = start.0.saturating_add(search_n);
+    let mut buf = vec![Complex32::new(0.0, 0.0); block_n];
+    let mut total = 0u64;
+    loop {
+        let pos = src.position().0;
+        if search_n > 0 && pos >= next_search {
+            while next_search <= pos {
+                next_search += search_n;
+            }
+            let found = periodic_search(src, &mut acq, &mut head, cfg, &slots)?;
+            for a in found {
+                st.start_channel(&mut slots, &ch_cfg, &a)?;
+                report.acquired_later.push(a);
+            }
+        }
+        let to_epoch = (epoch_n - pos % epoch_n) as usize;
+        let mut want = block_n.min(to_epoch);
+        if search_n > 0 && next_search > pos {
+            want = want.min((next_search - pos) as usize);
+        }
+        let Some((at, len)) = src.read_block(&mut buf[..want])? else {
+            break;
+        };
+        let block = SampleBlock {
+            start: at,
+            samples: &buf[..len],
+        };
+        slots.par_iter_mut().for_each(|s| {
+            s.output.clear();
+            s.channel.process(&block, &mut s.output);
+        });
+        st.on_block(&slots, fs);
+        total += len as u64;
+        let end = at + len as u64;
+        if end.0 % epoch_n == 0 {
+            st.on_epoch(end, &slots);
+        }
+    }
+    for (k, slot) in slots.iter().enumerate() {
+        st.retire(k, &slot.channel);
+    }
     report.signal_s = total as f64 / fs;
     report.epochs = st.epochs;
     report.fixes_raw = st.fixes_raw;
@@ -338,45 +423,169 @@ pub fn run(
     report.ttff_s = st.ttff.map(|s| (s - start) as f64 / fs);
     report.iono = st.iono;
     report.utc = st.utc;
-    report.channels = acquired
+    report.channels = st
+        .sats
         .iter()
-        .enumerate()
-        .map(|(k, a)| ChannelReport {
-            prn: a.prn.0,
-            acq_doppler_hz: a.doppler_hz,
-            acq_cn0_dbhz: a.cn0_dbhz,
-            tracked_s: st.tracked_s[k],
-            cn0_dbhz_mean: (st.cn0_sum[k].1 > 0).then(|| st.cn0_sum[k].0 / st.cn0_sum[k].1 as f64),
-            bit_sync: runner.channels()[k].bit_residue().is_some(),
-            subframes_decoded: st.decoders[k].subframes_decoded() as u64,
-            parity_failures: st.decoders[k].parity_failures() as u64,
-            ephemeris: st.decoders[k].ephemeris().is_some(),
+        .map(|(&prn, s)| ChannelReport {
+            prn,
+            acq_doppler_hz: s.first.doppler_hz,
+            acq_cn0_dbhz: s.first.cn0_dbhz,
+            acquired_at_s: (s.first.at - start) as f64 / fs,
+            acquisitions: s.acquisitions,
+            tracked_s: s.tracked_s,
+            cn0_dbhz_mean: (s.cn0_n > 0).then(|| s.cn0_sum / s.cn0_n as f64),
+            bit_sync: s.bit_sync,
+            subframes_decoded: s.subframes,
+            parity_failures: s.parity_failures,
+            ephemeris: s.ephemeris,
         })
         .collect();
     report.decoded = st.decoded;
     Ok(report)
 }
 
+/// Whether a channel still holds (or is re-acquiring) its satellite.
+fn is_active(ch: &TrackingChannel) -> bool {
+    ch.state() != ChannelState::Idle
+}
+
+/// The periodic search on the samples from the current position: PRNs without an active
+/// channel, when a slot is free; returns the detections that get a channel, strongest first.
+fn periodic_search(
+    src: &SampleSource,
+    acq: &mut Acquirer,
+    head: &mut [Complex32],
+    cfg: &ReceiverConfig,
+    slots: &[Slot],
+) -> Result<Vec<AcqResult>, ReceiverError> {
+    let active: Vec<Prn> = slots
+        .iter()
+        .filter(|s| is_active(&s.channel))
+        .map(|s| s.channel.prn())
+        .collect();
+    let free = cfg.max_channels.saturating_sub(active.len());
+    let prns: Vec<Prn> = cfg
+        .prns
+        .iter()
+        .copied()
+        .filter(|p| !active.contains(p))
+        .collect();
+    if free == 0 || prns.is_empty() {
+        return Ok(Vec::new());
+    }
+    let at = src.position();
+    if src.try_read_at(at, head)? < head.len() {
+        return Ok(Vec::new());
+    }
+    let mut found: Vec<AcqResult> = acq
+        .cold(head, at, &prns)?
+        .iter()
+        .filter_map(|o| o.found())
+        .copied()
+        .collect();
+    found.sort_by(|a, b| b.metric.total_cmp(&a.metric).then(a.prn.cmp(&b.prn)));
+    found.truncate(free);
+    Ok(found)
+}
+
 impl State<'_> {
-    fn on_block(&mut self, outs: &[ChannelOutput], fs_hz: f64) {
-        for (k, out) in outs.iter().enumerate() {
+    /// Start a channel for `a`: in the idle slot that last tracked the same satellite, else in
+    /// a new slot while fewer than `max_channels` exist, else in the first idle slot (so a
+    /// satellite has at most one slot).
+    fn start_channel(
+        &mut self,
+        slots: &mut Vec<Slot>,
+        ch_cfg: &ChannelConfig,
+        a: &AcqResult,
+    ) -> Result<(), ReceiverError> {
+        let init = ChannelInit {
+            prn: a.prn,
+            at: a.at,
+            code_phase_chips: a.code_phase_chips,
+            doppler_hz: a.doppler_hz,
+        };
+        let slot = Slot {
+            channel: TrackingChannel::new(ch_cfg, &init)?,
+            output: ChannelOutput::default(),
+        };
+        let idle = |s: &Slot| !is_active(&s.channel);
+        let reuse = slots
+            .iter()
+            .position(|s| idle(s) && s.channel.prn() == a.prn)
+            .or_else(|| {
+                (slots.len() >= self.max_channels)
+                    .then(|| slots.iter().position(idle))
+                    .flatten()
+            });
+        match reuse {
+            Some(k) => {
+                self.retire(k, &slots[k].channel);
+                slots[k] = slot;
+                self.decoders[k] = FrameDecoder::new(a.prn, self.reference);
+                self.prns[k] = a.prn;
+                self.awaiting_anchor[k] = true;
+                self.slip_pending[k] = true;
+            }
+            None => {
+                slots.push(slot);
+                self.decoders.push(FrameDecoder::new(a.prn, self.reference));
+                self.prns.push(a.prn);
+                self.awaiting_anchor.push(false);
+                self.slip_pending.push(false);
+            }
+        }
+        let stats = self.sats.entry(a.prn.0).or_insert(SatStats {
+            first: *a,
+            acquisitions: 0,
+            tracked_s: 0.0,
+            cn0_sum: 0.0,
+            cn0_n: 0,
+            subframes: 0,
+            parity_failures: 0,
+            ephemeris: false,
+            bit_sync: false,
+        });
+        stats.acquisitions += 1;
+        Ok(())
+    }
+
+    /// Fold slot `k`'s decoder and channel into its satellite's statistics (before the slot
+    /// is reused, and at the end).
+    fn retire(&mut self, k: usize, ch: &TrackingChannel) {
+        if let Some(s) = self.sats.get_mut(&self.prns[k].0) {
+            let d = &self.decoders[k];
+            s.subframes += d.subframes_decoded();
+            s.parity_failures += d.parity_failures();
+            s.ephemeris |= d.ephemeris().is_some();
+            s.bit_sync |= ch.bit_residue().is_some();
+        }
+    }
+
+    fn on_block(&mut self, slots: &[Slot], fs_hz: f64) {
+        for (k, slot) in slots.iter().enumerate() {
+            let out = &slot.output;
             self.obs.on_bits(k, &out.bits);
             let prn = self.prns[k];
             for b in &out.bits {
                 let events: Vec<NavEvent> = self.decoders[k].push(b.bit, b.sample).collect();
                 for ev in events {
                     self.obs.on_nav_event(k, &ev);
+                    if matches!(ev, NavEvent::TowAnchor { .. }) {
+                        self.awaiting_anchor[k] = false;
+                    }
                     self.on_nav_event(&ev);
                     self.sink.nav_event(prn, &ev);
                 }
             }
-            for e in &out.epochs {
-                if e.phase_lock {
-                    self.tracked_s[k] += e.samples as f64 / fs_hz;
-                }
-                if let Some(c) = e.cn0_dbhz {
-                    self.cn0_sum[k].0 += c;
-                    self.cn0_sum[k].1 += 1;
+            if let Some(s) = self.sats.get_mut(&prn.0) {
+                for e in &out.epochs {
+                    if e.phase_lock {
+                        s.tracked_s += e.samples as f64 / fs_hz;
+                    }
+                    if let Some(c) = e.cn0_dbhz {
+                        s.cn0_sum += c;
+                        s.cn0_n += 1;
+                    }
                 }
             }
             let frame_sync = self.decoders[k].is_synchronised();
@@ -404,10 +613,30 @@ impl State<'_> {
         }
     }
 
-    fn on_epoch(&mut self, sample: SampleIndex, snaps: &[ChannelSnapshot]) {
-        let Some(epoch) = self.obs.epoch(sample, snaps) else {
+    fn on_epoch(&mut self, sample: SampleIndex, slots: &[Slot]) {
+        let snaps: Vec<ChannelSnapshot> = slots
+            .iter()
+            .enumerate()
+            .map(|(k, s)| {
+                let mut snap = ChannelSnapshot::of(&s.channel);
+                if self.awaiting_anchor[k] {
+                    snap.code_locked = false;
+                    snap.phase_locked = false;
+                }
+                snap
+            })
+            .collect();
+        let Some(mut epoch) = self.obs.epoch(sample, &snaps) else {
             return;
         };
+        for sat in epoch.sats.iter_mut() {
+            if let Some(k) = self.prns.iter().position(|p| *p == sat.prn) {
+                if self.slip_pending[k] && !self.awaiting_anchor[k] {
+                    sat.lli |= LLI_SLIP;
+                    self.slip_pending[k] = false;
+                }
+            }
+        }
         self.epochs += 1;
         self.sink.observation(&epoch);
         if let Some(solver) = self.raw.as_mut() {
