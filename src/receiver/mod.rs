@@ -28,12 +28,23 @@
 //! thread count. A channel started this way gives observations only from its first TOW anchor
 //! (its slot's old anchor is not valid for the new code-period count), and its first
 //! observation carries the loss-of-lock flag.
+//!
+//! Assisted start: with a navigation file the ephemerides are known, so only the time of week
+//! is missing. The LNAV decoder synchronises on two preambles 300 bits apart (up to 12 s);
+//! the receiver anchors a channel earlier, on the first subframe whose preamble and TLM/HOW
+//! words pass parity (IS-GPS-200 20.3.3.1, 20.3.3.2, 20.3.5.2) in either polarity, once a
+//! second channel gives the same subframe start time of week within
+//! [`QUICK_ANCHOR_MAX_SPREAD_S`] of received time (satellite ranges differ by under 20 ms):
+//! the first fix then comes about 1.2 s after the first complete subframe start, 1.3-7.3 s
+//! into the file. The week comes from the assisting ephemeris of that satellite.
 
 use crate::acquisition::{AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer};
 use crate::dsp::SampleBlock;
 use crate::io::rinex::nav::NavFile;
 use crate::io::{IoError, SampleSource};
-use crate::navdata::lnav::{FrameDecoder, NavEvent};
+use crate::navdata::lnav::{
+    decode_header, parity::decode_word, FrameDecoder, NavEvent, Polarity, PREAMBLE, WORD_BITS,
+};
 use crate::navdata::{EphemerisStore, IonoParams, UtcParams};
 use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
 use crate::observables::{ObservationEpoch, LLI_SLIP};
@@ -47,7 +58,81 @@ use crate::units::SampleIndex;
 use num_complex::Complex32;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, VecDeque};
+
+/// Largest spread of received time between two channels' anchors of the same subframe for the
+/// assisted quick anchor, s (GPS ranges 67-86 ms differ by at most about 20 ms).
+pub const QUICK_ANCHOR_MAX_SPREAD_S: f64 = 0.03;
+/// Bits the quick anchor looks at: D29*, D30* of the previous word, then TLM and HOW.
+const QUICK_BITS: usize = 2 + 2 * WORD_BITS;
+/// Seconds per GPS week (IS-GPS-200 20.3.3.2: TOW counts 0..100799 of 6 s).
+const SECONDS_PER_WEEK: f64 = 604_800.0;
+
+/// A subframe start found by the quick anchor: the anchor event it would give.
+#[derive(Debug, Clone, Copy)]
+struct QuickCandidate {
+    start_tow_s: f64,
+    tow_s: f64,
+    sample: SampleIndex,
+    subframe_id: u8,
+    polarity: Polarity,
+}
+
+/// The last [`QUICK_BITS`] hard bits of one channel, for the assisted quick anchor.
+#[derive(Debug, Clone, Default)]
+struct QuickAnchor {
+    bits: VecDeque<(bool, SampleIndex)>,
+    candidate: Option<QuickCandidate>,
+    done: bool,
+}
+
+impl QuickAnchor {
+    /// Push one bit; returns a candidate when the window holds a valid TLM and HOW.
+    fn push(&mut self, bit: bool, sample: SampleIndex) -> Option<QuickCandidate> {
+        self.bits.push_back((bit, sample));
+        if self.bits.len() > QUICK_BITS {
+            self.bits.pop_front();
+        }
+        if self.bits.len() < QUICK_BITS {
+            return None;
+        }
+        for polarity in [Polarity::Upright, Polarity::Inverted] {
+            let flip = polarity == Polarity::Inverted;
+            let word = |from: usize, n: usize| -> u32 {
+                self.bits
+                    .iter()
+                    .skip(from)
+                    .take(n)
+                    .fold(0u32, |acc, &(b, _)| (acc << 1) | u32::from(b != flip))
+            };
+            let prev = word(0, 2);
+            let (w0, w1) = (word(2, WORD_BITS), word(2 + WORD_BITS, WORD_BITS));
+            if w0 >> 22 != PREAMBLE {
+                continue;
+            }
+            let Some(d1) = decode_word(w0, prev & 2 != 0, prev & 1 != 0) else {
+                continue;
+            };
+            let Some(d2) = decode_word(w1, w0 & 2 != 0, w0 & 1 != 0) else {
+                continue;
+            };
+            let mut data = [0u32; 10];
+            data[0] = d1;
+            data[1] = d2;
+            let Ok((_, how)) = decode_header(&data) else {
+                continue;
+            };
+            return Some(QuickCandidate {
+                start_tow_s: how.subframe_start_tow_s(),
+                tow_s: how.next_subframe_tow_s(),
+                sample: self.bits[2].1,
+                subframe_id: how.subframe_id,
+                polarity,
+            });
+        }
+        None
+    }
+}
 
 /// Which solution a PVT record is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -274,6 +359,8 @@ struct State<'a> {
     prns: Vec<Prn>,
     awaiting_anchor: Vec<bool>,
     slip_pending: Vec<bool>,
+    /// Per slot: the assisted quick anchor (None without an assisting navigation file).
+    quick: Option<Vec<QuickAnchor>>,
     sats: BTreeMap<u8, SatStats>,
     epochs: usize,
     fixes_raw: usize,
@@ -358,6 +445,7 @@ pub fn run(
         prns: Vec::new(),
         awaiting_anchor: Vec::new(),
         slip_pending: Vec::new(),
+        quick: assist.map(|_| Vec::new()),
         sats: BTreeMap::new(),
         epochs: 0,
         fixes_raw: 0,
@@ -525,6 +613,9 @@ impl State<'_> {
                 self.prns[k] = a.prn;
                 self.awaiting_anchor[k] = true;
                 self.slip_pending[k] = true;
+                if let Some(q) = self.quick.as_mut() {
+                    q[k] = QuickAnchor::default();
+                }
             }
             None => {
                 slots.push(slot);
@@ -532,6 +623,9 @@ impl State<'_> {
                 self.prns.push(a.prn);
                 self.awaiting_anchor.push(false);
                 self.slip_pending.push(false);
+                if let Some(q) = self.quick.as_mut() {
+                    q.push(QuickAnchor::default());
+                }
             }
         }
         let stats = self.sats.entry(a.prn.0).or_insert(SatStats {
@@ -576,6 +670,7 @@ impl State<'_> {
                     self.on_nav_event(&ev);
                     self.sink.nav_event(prn, &ev);
                 }
+                self.quick_anchor(k, b.bit, b.sample, fs_hz);
             }
             if let Some(s) = self.sats.get_mut(&prn.0) {
                 for e in &out.epochs {
@@ -590,6 +685,64 @@ impl State<'_> {
             }
             let frame_sync = self.decoders[k].is_synchronised();
             self.sink.tracking(k, prn, out, frame_sync);
+        }
+    }
+
+    /// The assisted quick anchor of slot `k` (see the module doc): a candidate confirmed by
+    /// another channel's candidate for the same subframe anchors both.
+    fn quick_anchor(&mut self, k: usize, bit: bool, sample: SampleIndex, fs_hz: f64) {
+        let Some(quick) = self.quick.as_mut() else {
+            return;
+        };
+        if quick[k].done || self.decoders[k].is_synchronised() {
+            quick[k].done = true;
+            return;
+        }
+        let Some(c) = quick[k].push(bit, sample) else {
+            return;
+        };
+        quick[k].candidate = Some(c);
+        let spread = (QUICK_ANCHOR_MAX_SPREAD_S * fs_hz) as u64;
+        let mut confirmed: Vec<usize> = (0..quick.len())
+            .filter(|&j| j != k)
+            .filter(|&j| {
+                quick[j].candidate.is_some_and(|o| {
+                    o.start_tow_s == c.start_tow_s && o.sample.0.abs_diff(c.sample.0) <= spread
+                })
+            })
+            .collect();
+        if confirmed.is_empty() {
+            return;
+        }
+        confirmed.push(k);
+        for j in confirmed {
+            if self.quick.as_ref().is_some_and(|q| q[j].done) {
+                continue;
+            }
+            let Some(c) = self.quick.as_mut().and_then(|q| {
+                q[j].done = true;
+                q[j].candidate
+            }) else {
+                continue;
+            };
+            let prn = self.prns[j];
+            let week = self.store.iter().find(|e| e.prn == prn).and_then(|e| {
+                let weeks = ((c.start_tow_s - e.toe_s) / SECONDS_PER_WEEK).round() as i32;
+                let week = e.week - weeks;
+                let dt =
+                    GpsTime::new(week, c.start_tow_s).seconds_since(GpsTime::new(e.week, e.toe_s));
+                (dt.abs() < 86_400.0).then_some(week)
+            });
+            let ev = NavEvent::TowAnchor {
+                tow_s: c.tow_s,
+                start_tow_s: c.start_tow_s,
+                sample: c.sample,
+                subframe_id: c.subframe_id,
+                week,
+                polarity: c.polarity,
+            };
+            self.obs.on_nav_event(j, &ev);
+            self.awaiting_anchor[j] = false;
         }
     }
 
