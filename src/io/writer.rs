@@ -1,8 +1,9 @@
 //! Sample writers: every format the readers take, each with its SigMF sidecar.
 //!
 //! Inputs: complex (`Complex32`) or real (`f32`) samples in the format's integer units (an
-//! int8 file holds `round(x)` clamped to -128..=127; cu8 holds `round(x + 127.5)` clamped to
-//! 0..=255; 2-bit files hold the nearest of {-3, -1, +1, +3}; float files hold `x`).
+//! int8 file holds `round(x)` clamped to -128..=127, halves to even; cu8 holds
+//! `round(x + 127.5)` clamped to 0..=255, halves up; 2-bit files hold the nearest of
+//! {-3, -1, +1, +3}; float files hold `x`).
 //! Outputs: the data file and `FILE.sigmf-meta` (written by [`SampleWriter::finish`]).
 //! Units: Hz for the sample rate and centre frequency.
 //! References: SigMF v1.0.0; RIFF WAVE (hound) for `.wav`, written as int16.
@@ -59,17 +60,32 @@ impl std::fmt::Debug for SampleWriter {
 
 #[inline]
 fn to_i8(x: f32) -> u8 {
-    x.round().clamp(-128.0, 127.0) as i8 as u8
+    round_clamped(x, -128.0, 127.0) as i8 as u8
 }
 
 #[inline]
 fn to_i16(x: f32) -> [u8; 2] {
-    (x.round().clamp(-32768.0, 32767.0) as i16).to_le_bytes()
+    (round_clamped(x, -32768.0, 32767.0) as i16).to_le_bytes()
 }
 
 #[inline]
 fn to_u8_offset(x: f32) -> u8 {
-    (x + 127.5).round().clamp(0.0, 255.0) as u8
+    // round(x + 127.5) with halves rounded up = floor(x + 128).
+    let v = (x + 128.0).clamp(0.0, 255.0);
+    let r = round_clamped(v, 0.0, 255.0);
+    (r - i32::from(r as f32 > v)) as u8
+}
+
+/// 1.5 * 2^23: adding it to |v| <= 2^22 leaves round-to-nearest(v) in the low mantissa bits.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `x` clamped to [lo, hi] (NaN gives `lo`) and rounded to the nearest integer, ties to even,
+/// for |lo|, |hi| <= 2^22. Pure float adds and an integer subtract on the bit pattern: no
+/// `round` library call and no saturating cast, so the format loops vectorise.
+#[inline(always)]
+fn round_clamped(x: f32, lo: f32, hi: f32) -> i32 {
+    let v = x.max(lo).min(hi);
+    ((v + ROUND_MAGIC).to_bits() as i32).wrapping_sub(ROUND_MAGIC.to_bits() as i32)
 }
 
 impl SampleWriter {
@@ -249,14 +265,19 @@ impl SampleWriter {
         for chunk in samples.chunks(8192) {
             match self.format {
                 SampleFormat::Ci8 => {
-                    for c in chunk {
-                        self.buf.extend_from_slice(&[to_i8(c.re), to_i8(c.im)]);
+                    let start = self.buf.len();
+                    self.buf.resize(start + 2 * chunk.len(), 0);
+                    for (o, c) in self.buf[start..].chunks_exact_mut(2).zip(chunk) {
+                        o[0] = to_i8(c.re);
+                        o[1] = to_i8(c.im);
                     }
                 }
                 SampleFormat::Cu8 => {
-                    for c in chunk {
-                        self.buf
-                            .extend_from_slice(&[to_u8_offset(c.re), to_u8_offset(c.im)]);
+                    let start = self.buf.len();
+                    self.buf.resize(start + 2 * chunk.len(), 0);
+                    for (o, c) in self.buf[start..].chunks_exact_mut(2).zip(chunk) {
+                        o[0] = to_u8_offset(c.re);
+                        o[1] = to_u8_offset(c.im);
                     }
                 }
                 SampleFormat::Ci16 => {
@@ -375,5 +396,58 @@ impl SampleWriter {
             meta_path,
             samples: self.samples,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Halves, integers, near-halves and out-of-range values.
+    fn probes() -> Vec<f32> {
+        let mut v: Vec<f32> = (-1400..=1400).map(|k| k as f32 * 0.25).collect();
+        for k in -300..300 {
+            let x = k as f32 + 0.5;
+            v.extend([x.next_down_compat(), x.next_up_compat()]);
+        }
+        v.extend([-1e9, 1e9, 40_000.0, -40_000.0, 1e-30, -0.0]);
+        v
+    }
+
+    trait Ulp {
+        fn next_down_compat(self) -> f32;
+        fn next_up_compat(self) -> f32;
+    }
+    impl Ulp for f32 {
+        fn next_down_compat(self) -> f32 {
+            f32::from_bits(if self > 0.0 {
+                self.to_bits() - 1
+            } else {
+                self.to_bits() + 1
+            })
+        }
+        fn next_up_compat(self) -> f32 {
+            f32::from_bits(if self > 0.0 {
+                self.to_bits() + 1
+            } else {
+                self.to_bits() - 1
+            })
+        }
+    }
+
+    #[test]
+    fn integer_conversions_round_to_nearest() {
+        for x in probes() {
+            let even = x.round_ties_even();
+            assert_eq!(to_i8(x) as i8 as f32, even.clamp(-128.0, 127.0), "{x}");
+            let i16v = i16::from_le_bytes(to_i16(x)) as f32;
+            assert_eq!(i16v, even.clamp(-32768.0, 32767.0), "{x}");
+            // cu8: halves round up (x + 127.5 is a half-integer for integer x).
+            let up = (x + 128.0).floor().clamp(0.0, 255.0);
+            assert_eq!(to_u8_offset(x) as f32, up, "{x}");
+        }
+        assert_eq!(to_u8_offset(0.0), 128);
+        assert_eq!(to_u8_offset(-0.5), 127);
+        assert_eq!(to_i8(f32::NAN) as i8, -128);
     }
 }

@@ -215,12 +215,23 @@ pub fn splitmix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// 1.5 * 2^23: for |v| <= 2^22, `(v + M) - M` is `v` rounded to the nearest integer (ties to
+/// even) in IEEE-754 round-to-nearest arithmetic.
+const ROUND_MAGIC: f32 = 12_582_912.0;
+
+/// `v` rounded to the nearest integer, ties to even, for |v| <= 2^22 (vectorises).
+#[inline(always)]
+fn round_nearest(v: f32) -> f32 {
+    (v + ROUND_MAGIC) - ROUND_MAGIC
+}
+
 /// How samples are mapped to the output format's values.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Quantiser {
     /// No quantisation (float formats).
     Float,
-    /// Round to the nearest integer, clamp to [min, max] (native 8/16-bit formats).
+    /// Clamp to [min, max], round to the nearest integer (ties to even; native 8/16-bit
+    /// formats).
     MidTread { min: f32, max: f32 },
     /// `bits`-bit mid-rise quantiser: levels `scale * (2k + 1)`, |2k + 1| <= 2^bits - 1
     /// (2-bit formats give {-3, -1, 1, 3}; offset-binary cu8 uses scale 0.5).
@@ -302,23 +313,21 @@ impl Quantiser {
         }
     }
 
-    /// Quantise one value. Written without `round`/`floor` (which are library calls on
-    /// baseline x86-64) so that [`Quantiser::apply_block`] vectorises: values are clamped into
-    /// range first, then truncated towards zero after an offset.
+    /// Quantise one value. Written without `round`/`floor` (library calls on baseline
+    /// x86-64) and without float-to-int casts (saturating in Rust) so that
+    /// [`Quantiser::apply_block`] vectorises: values are clamped into range first, then
+    /// rounded to the nearest integer (ties to even) by adding and subtracting 1.5 * 2^23.
     #[inline(always)]
     pub fn apply(&self, x: f32) -> f32 {
         match *self {
             Quantiser::Float => x,
-            Quantiser::MidTread { min, max } => {
-                // Round half away from zero.
-                let v = x.max(min).min(max);
-                (v + 0.5f32.copysign(v)) as i32 as f32
-            }
+            Quantiser::MidTread { min, max } => round_nearest(x.max(min).min(max)),
             Quantiser::MidRise { bits, scale } => {
                 let k = (1u32 << (bits - 1)) as f32;
-                // floor(y) for y in [-k, k - 1]: truncation after shifting to y + k >= 0.
+                // floor(y) for y in [-k, k - 1].
                 let y = (x / (2.0 * scale)).max(-k).min(k - 1.0);
-                let fl = ((y + k) as i32) as f32 - k;
+                let r = round_nearest(y);
+                let fl = if r > y { r - 1.0 } else { r };
                 scale * (2.0 * fl + 1.0)
             }
         }
@@ -433,6 +442,16 @@ mod tests {
         let q = Quantiser::for_format(SampleFormat::Ci8, None).unwrap();
         assert_eq!(q.apply(300.0), 127.0);
         assert_eq!(q.apply(-2.6), -3.0);
+        for k in -2000..2000 {
+            let x = k as f32 * 0.125;
+            assert_eq!(q.apply(x), x.round_ties_even().clamp(-128.0, 127.0), "{x}");
+        }
+        let q4 = Quantiser::for_format(SampleFormat::Ci8, Some(4)).unwrap();
+        for k in -400..400 {
+            let x = k as f32 * 0.0625;
+            let expected = 2.0 * (x / 2.0).floor().clamp(-8.0, 7.0) + 1.0;
+            assert_eq!(q4.apply(x), expected, "{x}");
+        }
         let q = Quantiser::for_format(SampleFormat::Ci8, Some(3)).unwrap();
         assert_eq!(q.apply(100.0), 7.0);
         assert_eq!(q.apply(2.1), 3.0);
