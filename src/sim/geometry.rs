@@ -22,12 +22,13 @@
 //!   (RINEX sign: grows with range; the ionosphere advances the carrier).
 //!
 //! References: IS-GPS-200 20.3.3.4.3.4 (Earth rotation during propagation), 20.3.3.3.3
-//! (satellite clock, relativistic term, TGD), 20.3.3.5.2.5 (Klobuchar); Saastamoinen (1972)
-//! zenith delays with a standard atmosphere (as in RTKLIB `tropmodel`) and the mapping function
-//! 1.001 / sqrt(0.002001 + sin^2 el) of RTCA DO-229.
+//! (satellite clock, relativistic term, TGD), 20.3.3.5.2.5 (Klobuchar); the troposphere is
+//! `pvt::corrections` (Saastamoinen 1972 zenith delays with RTKLIB's standard atmosphere,
+//! 70 % humidity, and the Black-Eisner mapping of RTCA DO-229), shared with the receiver.
 
-use crate::frames::{rotate_earth, Ecef, Position, Vector};
+use crate::frames::{rotate_earth, Ecef, Lla, Position, Vector};
 use crate::navdata::{klobuchar, Ephemeris, IonoParams};
+use crate::pvt::corrections::{self, TropoMapping, TropoModel};
 use crate::time::GpsTime;
 use crate::units::SPEED_OF_LIGHT_M_S;
 use rayon::prelude::*;
@@ -108,23 +109,17 @@ pub struct LosSample {
     pub rx_position: Position<Ecef>,
 }
 
-/// Standard-atmosphere Saastamoinen slant delay, m, at height `h_m`, latitude `lat_rad`,
-/// elevation `el_rad` (relative humidity 50 %, as RTKLIB `tropmodel`).
-pub fn tropo_delay_m(h_m: f64, lat_rad: f64, el_rad: f64) -> f64 {
-    if el_rad <= 0.0 {
-        return tropo_delay_m(h_m, lat_rad, 1e-3);
-    }
-    let h = h_m.clamp(0.0, 40_000.0);
-    let pressure_hpa = 1013.25 * (1.0 - 2.2557e-5 * h).powf(5.2568);
-    let temp_k = 15.0 - 6.5e-3 * h + 273.16;
-    let humidity = 0.5;
-    let e_hpa = 6.108 * humidity * ((17.15 * temp_k - 4684.0) / (temp_k - 38.45)).exp();
-    let zhd =
-        0.0022768 * pressure_hpa / (1.0 - 0.00266 * (2.0 * lat_rad).cos() - 0.00028 * h / 1e3);
-    let zwd = 0.002277 * (1255.0 / temp_k + 0.05) * e_hpa;
-    let s = el_rad.sin();
-    let mapping = 1.001 / (0.002001 + s * s).sqrt();
-    (zhd + zwd) * mapping
+/// Standard-atmosphere Saastamoinen slant delay, m, at the antenna `lla` and elevation
+/// `el_rad`: the PVT's model ([`crate::pvt::corrections::tropo_delay_m`], Black-Eisner
+/// mapping), so the simulator and the receiver share one implementation (and its limits: 0
+/// outside -100 m .. 10 km, as RTKLIB `tropmodel`).
+pub fn tropo_delay_m(lla: &Lla, el_rad: f64) -> f64 {
+    corrections::tropo_delay_m(
+        TropoModel::Saastamoinen,
+        TropoMapping::BlackEisner,
+        lla,
+        el_rad,
+    )
 }
 
 /// One satellite-antenna pair.
@@ -180,7 +175,7 @@ impl LineOfSight<'_> {
             None => 0.0,
         };
         let tropo_m = if self.atmosphere.tropo {
-            tropo_delay_m(lla.height_m, lla.lat_rad, elevation_rad)
+            tropo_delay_m(&lla, elevation_rad)
         } else {
             0.0
         };
@@ -404,10 +399,25 @@ mod tests {
         assert!((s.pseudorange_m - expected).abs() < 1e-6);
     }
 
+    /// The simulator's slant delay is the receiver's model at the antenna.
     #[test]
-    fn tropo_is_about_2_4_m_at_zenith() {
-        let z = tropo_delay_m(0.0, 0.7, std::f64::consts::FRAC_PI_2);
-        assert!((2.3..2.6).contains(&z), "{z}");
-        assert!(tropo_delay_m(0.0, 0.7, 10f64.to_radians()) > 5.0 * z);
+    fn tropo_is_the_receivers_model() {
+        let lla = Lla::from_deg(40.0, 10.0, 0.0);
+        let zenith = tropo_delay_m(&lla, std::f64::consts::FRAC_PI_2);
+        let (zhd, zwd) = corrections::saastamoinen_zenith_m(lla.lat_rad, 0.0);
+        assert!((zenith - 1.001 / 1.002_001f64.sqrt() * (zhd + zwd)).abs() < 1e-12);
+        // About 2.4 m at zenith for a sea-level site (Misra & Enge, 2nd ed., sec. 5.3.3).
+        assert!((2.3..2.6).contains(&zenith), "{zenith}");
+        let el = 10f64.to_radians();
+        assert!(tropo_delay_m(&lla, el) > 5.0 * zenith);
+        assert_eq!(
+            tropo_delay_m(&lla, el),
+            corrections::tropo_delay_m(
+                TropoModel::Saastamoinen,
+                TropoMapping::BlackEisner,
+                &lla,
+                el
+            )
+        );
     }
 }
