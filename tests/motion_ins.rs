@@ -1,11 +1,13 @@
-//! End to end: an error-free IMU synthesised from an aggressive trajectory (5 g turns entered
-//! with 10 g/s jerk, speed changes, a pull-up) and integrated by the ECEF strapdown INS from
-//! the true initial state reproduces the true position to under 0.5 m over 60 s (issue 3,
-//! item 8).
+//! End to end: an error-free IMU synthesised from the trajectory of
+//! `testdata/scenarios/aggressive.toml` (5 g turns entered and reversed with 10 g/s jerk) and
+//! integrated by the ECEF strapdown INS from the true initial state reproduces the true
+//! position to under 0.5 m over its 60 s (issue 3, item 8). A second profile (S-turns plus
+//! speed changes and a pull-up) checks off-grid segment boundaries and the IMU error model.
 
 use gnssrx::deep::imu::{read_csv, write_csv, ImuGrade};
 use gnssrx::deep::ins::Strapdown;
 use gnssrx::sim::imu::{nav_state, synthesize, synthesize_ideal, ImuConfig};
+use gnssrx::sim::scenario::Scenario;
 use gnssrx::sim::trajectory::{Trajectory, TrajectoryConfig, STANDARD_GRAVITY_M_S2};
 
 /// Position error budget over the run (issue 3).
@@ -69,10 +71,25 @@ fn run_ins(tr: &dyn Trajectory, rate_hz: f64) -> (f64, f64, f64) {
     (max_pos, max_vel, max_att)
 }
 
+/// The trajectory of the shipped `aggressive.toml`.
+fn shipped_aggressive() -> Box<dyn Trajectory> {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/scenarios/aggressive.toml");
+    let sc = Scenario::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        sc.duration_s >= DURATION_S,
+        "aggressive.toml lasts {} s",
+        sc.duration_s
+    );
+    sc.receiver[0]
+        .trajectory
+        .build_in(&sc.base_dir)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
 #[test]
 fn error_free_imu_reproduces_aggressive_trajectory() {
-    let cfg: TrajectoryConfig = toml::from_str(&aggressive_toml()).unwrap();
-    let tr = cfg.build().unwrap();
+    let tr = shipped_aggressive();
     // The trajectory really is aggressive.
     let peak_g = (0..6000)
         .map(|k| tr.state(k as f64 * 0.01).acceleration_m_s2.norm())
