@@ -11,16 +11,38 @@
 //!
 //! # Model
 //! The standard two-state clock model (Brown & Hwang, 4th ed., sec. 9.3; van Dierendonck,
-//! McGraw & Brown 1984): the phase x is driven by white frequency noise of two-sided spectral
-//! density `S_f = h0/2` and the frequency y by a random walk of density `S_g = 2 pi^2 h-2`,
-//! discretised exactly (the 2x2 covariance `[[S_f T + S_g T^3/3, S_g T^2/2], [S_g T^2/2, S_g T]]`).
+//! McGraw & Brown 1984): the frequency y is a random walk of density `S_g = 2 pi^2 h-2`,
+//! discretised exactly (phase/frequency covariance `[[S_g T^3/3, S_g T^2/2], [S_g T^2/2,
+//! S_g T]]`), plus white frequency noise of one-sided density `h0`.
+//!
+//! White frequency noise is band-limited: it is realised as a first-order Gauss-Markov
+//! frequency with time constant `tau_c` ([`PowerLaw::white_fm_tau_s`]) and variance
+//! `h0 / (4 tau_c)`, whose spectrum equals `h0` below the corner 1 / (2 pi tau_c) and falls as
+//! 1/f^2 above it. Its Allan variance is
+//! `(h0 tau_c / (4 tau^2)) (2 tau/tau_c - 3 + 4 e^(-tau/tau_c) - e^(-2 tau/tau_c))`
+//! ([`white_fm_allan_variance`]), i.e. `h0 / (2 tau) (1 - 3 tau_c / (2 tau))` for tau >> tau_c.
+//! Why: the h-coefficients of Brown & Hwang Table 9.1 are fits to Allan deviations from about
+//! 1 s up; read as white FM to infinite frequency they give the TCXO sigma_y(10 ms) = 3e-9, a
+//! phase random walk of 0.05 L1 cycle per 10 ms and an L1 phase-noise density of
+//! 0.5 rad^2/Hz / f^2 (-9 dBc/Hz at 1 Hz, -29 dBc/Hz at 10 Hz): tens of dB above the phase
+//! noise of GNSS TCXOs (about -60 and -90 dBc/Hz at 1 and 10 Hz for a 26 MHz part, i.e.
+//! -24 and -54 dBc/Hz scaled to L1) and more than a 15 Hz PLL holds through. Data sheets of
+//! such TCXOs quote short-term stabilities sigma_y(0.01-1 s) of 1e-10..1e-9. The TCXO corner
+//! is therefore at tau_c = 0.5 s (0.32 Hz; [`TCXO_WHITE_FM_TIME_CONSTANT_S`]), which gives
+//! sigma_y = 1.9e-10 at 0.1 s and 4.2e-10 at 1 s (power law 4.9e-10, -14 %) and leaves 10 s
+//! unchanged (-0.3 %). The OCXO, whose sigma_y(1 s) is dominated by white FM, keeps
+//! tau_c = 0.05 s ([`WHITE_FM_TIME_CONSTANT_S`]; -4 % at 1 s), as do explicit coefficients.
+//! The corners are this model's choice, set from those data-sheet levels and the 20 %
+//! Allan-deviation tolerance of issue 3 at 1 s and 10 s.
 //! Flicker frequency noise (h-1), which no finite-state model represents exactly, is added as
 //! a sum of first-order Gauss-Markov frequency processes with time constants spaced three per
 //! decade from 0.1 s to 10^4 s, each of variance `h-1 ln(10^(1/3))`, whose summed spectrum
 //! approximates `h-1/f` in that band (the usual sum-of-relaxations construction).
 //! The phase is generated on a grid of [`CLOCK_GRID_STEP_S`] and evaluated in between by cubic
 //! Hermite interpolation with central-difference slopes (continuous bias and drift).
-//! Analytic Allan variance: `sigma_y^2(tau) = h0/(2 tau) + 2 ln2 h-1 + (2 pi^2/3) h-2 tau`.
+//! Analytic Allan variance of the power law: `sigma_y^2(tau) = h0/(2 tau) + 2 ln2 h-1 +
+//! (2 pi^2/3) h-2 tau` ([`PowerLaw::allan_variance`]); the realised clock follows
+//! [`PowerLaw::band_limited_allan_variance`], which differs from it by the white-FM corner.
 //!
 //! References: R. G. Brown, P. Y. C. Hwang, *Introduction to Random Signals and Applied Kalman
 //! Filtering*, 4th ed., Wiley 2012, sec. 9.3 and Table 9.1 (oscillator h coefficients);
@@ -35,6 +57,18 @@ use serde::{Deserialize, Serialize};
 
 /// Grid on which the clock phase is generated, s.
 pub const CLOCK_GRID_STEP_S: f64 = 0.01;
+/// Time constant of the band-limited white frequency noise of the OCXO preset and of explicit
+/// coefficients, s (see the module doc).
+pub const WHITE_FM_TIME_CONSTANT_S: f64 = 0.05;
+/// Time constant of the TCXO preset's band-limited white frequency noise, s.
+pub const TCXO_WHITE_FM_TIME_CONSTANT_S: f64 = 0.5;
+
+/// Allan variance of white frequency noise of one-sided density `h0` band-limited by a
+/// first-order Gauss-Markov process of time constant `tau_c_s`, at averaging time `tau_s`.
+pub fn white_fm_allan_variance(h0: f64, tau_c_s: f64, tau_s: f64) -> f64 {
+    let r = tau_s / tau_c_s;
+    h0 * tau_c_s / (4.0 * tau_s * tau_s) * (2.0 * r - 3.0 + 4.0 * (-r).exp() - (-2.0 * r).exp())
+}
 /// Longest duration a clock may cover, s (memory bound: 8 bytes per grid point).
 pub const MAX_CLOCK_DURATION_S: f64 = 86_400.0;
 
@@ -61,6 +95,8 @@ pub struct PowerLaw {
     pub h_minus1: f64,
     /// Random-walk frequency noise, Hz (1/s).
     pub h_minus2: f64,
+    /// Time constant of the white-FM band limit, s (see the module doc).
+    pub white_fm_tau_s: f64,
 }
 
 impl PowerLaw {
@@ -75,6 +111,14 @@ impl PowerLaw {
     pub fn allan_deviation(&self, tau_s: f64) -> f64 {
         self.allan_variance(tau_s).sqrt()
     }
+
+    /// Allan variance of the realised clock: the power law with its white FM band-limited
+    /// by `white_fm_tau_s` (flicker and random walk as in the power law).
+    pub fn band_limited_allan_variance(&self, tau_s: f64) -> f64 {
+        white_fm_allan_variance(self.h0, self.white_fm_tau_s, tau_s)
+            + 2.0 * std::f64::consts::LN_2 * self.h_minus1
+            + 2.0 * std::f64::consts::PI.powi(2) / 3.0 * self.h_minus2 * tau_s
+    }
 }
 
 impl OscillatorPreset {
@@ -85,16 +129,19 @@ impl OscillatorPreset {
                 h0: 2e-19,
                 h_minus1: 7e-21,
                 h_minus2: 2e-20,
+                white_fm_tau_s: TCXO_WHITE_FM_TIME_CONSTANT_S,
             },
             OscillatorPreset::Ocxo => PowerLaw {
                 h0: 8e-20,
                 h_minus1: 2e-21,
                 h_minus2: 4e-23,
+                white_fm_tau_s: WHITE_FM_TIME_CONSTANT_S,
             },
             OscillatorPreset::None => PowerLaw {
                 h0: 0.0,
                 h_minus1: 0.0,
                 h_minus2: 0.0,
+                white_fm_tau_s: WHITE_FM_TIME_CONSTANT_S,
             },
         }
     }
@@ -164,6 +211,7 @@ impl ClockConfig {
                 h0: self.h0.unwrap_or(0.0),
                 h_minus1: self.h_minus1.unwrap_or(0.0),
                 h_minus2: self.h_minus2.unwrap_or(0.0),
+                white_fm_tau_s: WHITE_FM_TIME_CONSTANT_S,
             },
             (None, false) => OscillatorPreset::Tcxo.power_law(),
         };
@@ -235,10 +283,9 @@ impl ReceiverClock {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut gauss = move || -> f64 { StandardNormal.sample(&mut rng) };
 
-        // Exact discretisation of the two-state model (Brown & Hwang eq. 9.3.x).
-        let s_f = law.h0 / 2.0;
+        // Exact discretisation of the random-walk frequency (Brown & Hwang sec. 9.3).
         let s_g = 2.0 * std::f64::consts::PI.powi(2) * law.h_minus2;
-        let q11 = s_f * t + s_g * t.powi(3) / 3.0;
+        let q11 = s_g * t.powi(3) / 3.0;
         let q12 = s_g * t * t / 2.0;
         let q22 = s_g * t;
         // Cholesky of [[q11, q12], [q12, q22]].
@@ -254,12 +301,17 @@ impl ReceiverClock {
             .map(|phi| (var_gm * (1.0 - phi * phi)).sqrt())
             .collect();
         let mut gm: Vec<f64> = (0..taus.len()).map(|_| var_gm.sqrt() * gauss()).collect();
+        // Band-limited white FM: one Gauss-Markov frequency.
+        let var_w = law.h0 / (4.0 * law.white_fm_tau_s);
+        let phi_w = (-t / law.white_fm_tau_s).exp();
+        let sig_w_white = (var_w * (1.0 - phi_w * phi_w)).sqrt();
+        let mut white = var_w.sqrt() * gauss();
 
         let mut bias = Vec::with_capacity(n);
         // Grid index 0 is t = -step; index 1 is t = 0.
         let mut x = config.bias_s - config.drift_s_s * t;
         let mut y = config.drift_s_s;
-        let mut flick: f64 = gm.iter().sum();
+        let mut flick: f64 = gm.iter().sum::<f64>() + white;
         bias.push(x);
         for _ in 1..n {
             let (w1, w2) = (gauss(), gauss());
@@ -271,6 +323,8 @@ impl ReceiverClock {
                 *g = phi * *g + s * gauss();
                 flick_next += *g;
             }
+            white = phi_w * white + sig_w_white * gauss();
+            flick_next += white;
             x += y * t + dx + 0.5 * (flick + flick_next) * t;
             y += dy;
             flick = flick_next;
@@ -401,6 +455,34 @@ mod tests {
             );
         }
         assert!((a.bias_s(0.0)).abs() < 1e-18);
+    }
+
+    /// The TCXO's short-term stability is that of real TCXOs (1e-10..1e-9 below 1 s), and
+    /// the realised clock follows the band-limited model's Allan deviation there.
+    #[test]
+    fn tcxo_short_term_stability() {
+        const MAX_REL_ERR: f64 = 0.2;
+        let cfg = ClockConfig::default();
+        let law = cfg.power_law().unwrap();
+        let tau0 = 0.01;
+        let mut var = [0.0; 3];
+        let seeds = [3u64, 4, 5, 6];
+        for seed in seeds {
+            let c = ReceiverClock::new(&cfg, 200.0, seed).unwrap();
+            let x: Vec<f64> = (0..20_000).map(|i| c.bias_s(i as f64 * tau0)).collect();
+            for (v, m) in var.iter_mut().zip([10, 30, 100]) {
+                *v += overlapping_allan_deviation(&x, tau0, m).unwrap().powi(2);
+            }
+        }
+        for (v, tau) in var.iter().zip([0.1, 0.3, 1.0]) {
+            let got = (v / seeds.len() as f64).sqrt();
+            let want = law.band_limited_allan_variance(tau).sqrt();
+            assert!((1e-10..1e-9).contains(&got), "tau {tau}: {got:e}");
+            assert!(
+                (got / want - 1.0).abs() < MAX_REL_ERR,
+                "tau {tau}: {got:e} vs {want:e}"
+            );
+        }
     }
 
     #[test]
