@@ -796,9 +796,7 @@ impl Scenario {
     /// OCXO clock with a 100 us bias and 0.2 ppm drift. It starts at week 2190, TOW 518760 s
     /// (2022-01-01 00:06:00 GPST) so that the first frame carries subframe 4 page 18
     /// (ionosphere and UTC; pages cycle every 25 frames from the week start, IS-GPS-200
-    /// 20.3.3.5.1) and a 40 s run can apply the Klobuchar model. (The TCXO preset's
-    /// white-frequency term, from a long-term clock model, puts more phase noise above 1 Hz
-    /// than the scalar PLL holds through.)
+    /// 20.3.3.5.1) and a 40 s run can apply the Klobuchar model.
     pub fn default_static() -> Scenario {
         Scenario {
             name: Some("default_static".into()),
