@@ -38,13 +38,16 @@ const FS_HZ: f64 = 2.0e6;
 const EPH_START_TOW_S: f64 = 518_760.0;
 const EPH_DURATION_S: f64 = 38.0;
 /// Start of the sync trials: 2 s before a subframe boundary (subframe 2 at 2 s, subframe 3
-/// at 8 s), and the length: frame sync needs a whole subframe plus the next preamble (308
-/// bits, 6.16 s) received after bit sync and phase lock, and at 30 dB-Hz the histogram needs
-/// some 120 data transitions (2.5-4 s of phase-locked prompts; the reserved words of
-/// subframe 1 that open the file carry few), so the subframe starting at 8 s is the one a
-/// channel can be expected to catch in every trial: 8 + 6.16 s plus margin.
+/// at 8 s, subframe 4 at 14 s), and the length: frame sync needs a whole subframe plus the
+/// next preamble (308 bits, 6.16 s) received after bit sync and phase lock. At 30 dB-Hz the
+/// histogram needs some 120 data transitions (2.5-4 s of phase-locked prompts; the reserved
+/// words of subframe 1 that open the file carry few), and a channel that drops phase lock
+/// before bit sync starts again: over these seeds bit sync came between 1.8 s and 13.6 s
+/// (measured). The file therefore holds the subframes starting at 8 s and at 14 s, so a
+/// channel that misses the first (late bit sync, or a slip) gets a second: 14 + 6.16 s plus
+/// margin.
 const SYNC_START_TOW_S: f64 = 518_764.0;
-const SYNC_DURATION_S: f64 = 14.5;
+const SYNC_DURATION_S: f64 = 20.5;
 const SYNC_CN0_DBHZ: f64 = 30.0;
 const SYNC_SEEDS: [u64; 4] = [11, 12, 13, 14];
 /// Pseudorange residual budget after removing the common clock offset at 30 dB-Hz, m: the DLL

@@ -3,7 +3,10 @@
 //!
 //! Scenario: the static default (nominal constellation, 45 dB-Hz, atmosphere on), 24 s at
 //! 2 MHz ci8, with PRN 15 completely blocked (`[[cn0.outage]]`) for the first 8 s. The cold
-//! search at 0 s cannot find it and the periodic search at 5 s neither; the one at 10 s must.
+//! search at 0 s cannot find it, nor can any periodic search before 8 s; the first periodic
+//! search after 8 s whose batch (`search_batch` PRNs without a channel, taken in turn) holds
+//! PRN 15 must find it (at 10 s with the default batch of 8: the 5 s search takes the first
+//! eight PRNs without a channel, 2-10, the 10 s one the next eight, from 11).
 
 use gnssrx::io::{SampleSource, SourceConfig};
 use gnssrx::observables::ObservationEpoch;
@@ -18,8 +21,8 @@ const BLOCKED: Prn = Prn(15);
 const OUTAGE_S: f64 = 8.0;
 const DURATION_S: f64 = 24.0;
 const SEARCH_INTERVAL_MS: u32 = 5000;
-/// Tracked with phase lock from the 10 s search to the end, less the pull-in (< 1 s).
-const MIN_TRACKED_S: f64 = DURATION_S - 10.0 - 1.0;
+/// Pull-in time allowed between the search that finds it and phase lock, s.
+const MAX_PULL_IN_S: f64 = 1.0;
 /// Pseudorange difference to a satellite tracked from the start, against the simulator's
 /// truth. Measured: worst 2.4 m over 58 epochs, slowly varying (code tracking errors of two
 /// channels at 45 dB-Hz; larger than the DLL jitter formula, about 0.4 m each: left to the
@@ -133,16 +136,40 @@ fn satellite_blocked_at_start_is_acquired_and_tracked_later() {
         .find(|a| a.prn == BLOCKED)
         .expect("the blocked satellite is found by a periodic search");
     let at_s = found.at.0 as f64 / fs;
-    // The first search after the outage ends: at 10 s.
-    let first_search_after =
-        (OUTAGE_S * 1000.0 / SEARCH_INTERVAL_MS as f64).ceil() * SEARCH_INTERVAL_MS as f64 * 1e-3;
-    assert!(
-        (at_s - first_search_after).abs() < 1e-9,
-        "found at {at_s} s"
-    );
+    // The rotating search: which periodic search first takes PRN 15 after the outage.
+    let batch = cfg.search_batch;
+    let all: Vec<Prn> = cfg.prns.clone();
+    let mut cursor = 0usize;
+    let mut expected_s = None;
+    for k in 1.. {
+        let t_s = k as f64 * SEARCH_INTERVAL_MS as f64 * 1e-3;
+        if t_s >= DURATION_S {
+            break;
+        }
+        let mut taken = Vec::new();
+        let first = cursor;
+        for i in 0..all.len() {
+            let j = (first + i) % all.len();
+            if taken.len() == batch {
+                break;
+            }
+            if !cold.contains(&all[j].0) {
+                taken.push(all[j]);
+                cursor = (j + 1) % all.len();
+            }
+        }
+        if t_s >= OUTAGE_S && taken.contains(&BLOCKED) {
+            expected_s = Some(t_s);
+            break;
+        }
+    }
+    let expected_s = expected_s.expect("a search takes the blocked PRN within the file");
+    eprintln!("expected at the {expected_s} s search");
+    assert!((at_s - expected_s).abs() < 1e-9, "found at {at_s} s");
+    let min_tracked_s = DURATION_S - expected_s - MAX_PULL_IN_S;
     let ch = report.channels.iter().find(|c| c.prn == BLOCKED.0).unwrap();
     eprintln!("G{:02}: {ch:?}", BLOCKED.0);
-    assert!(ch.tracked_s >= MIN_TRACKED_S, "tracked {} s", ch.tracked_s);
+    assert!(ch.tracked_s >= min_tracked_s, "tracked {} s", ch.tracked_s);
     assert!(ch.bit_sync);
 
     // Its observations, against a satellite tracked from the start.

@@ -23,9 +23,9 @@
 //! Channel management: a channel that loses lock re-acquires in a narrow window by itself
 //! (tracking's local search, for up to `max_attempts x interval_ms` of the tracking
 //! re-acquisition settings, 30 s by default) and then goes idle. Every `search_interval_ms`
-//! the receiver runs a cold search ([`Acquirer::search`]) on the next samples for the PRNs
-//! that have no active channel, when a channel slot is free (fewer than `max_channels` active,
-//! idle slots are reused); the strongest detections start new channels at the searched
+//! the receiver runs a cold search ([`Acquirer::search`]) on the next samples for up to
+//! `search_batch` of the PRNs that have no active channel, taken in turn, when a channel slot
+//! is free (fewer than `max_channels` active, idle slots are reused); the strongest detections start new channels at the searched
 //! sample. Searches happen at fixed sample positions, so a run is deterministic whatever the
 //! thread count. A channel started this way gives observations only from its first TOW anchor
 //! (its slot's old anchor is not valid for the new code-period count), and its first
@@ -172,6 +172,11 @@ pub struct ReceiverConfig {
     /// Interval of the search for satellites without a channel (not found at the start, or
     /// lost and idle), ms of signal; 0 turns it off. Default 5000.
     pub search_interval_ms: u32,
+    /// Most PRNs in one periodic search, taken in turn from the PRNs without a channel (a
+    /// rotating cursor over `prns`, so every PRN is searched every
+    /// `ceil(missing / search_batch)` intervals). Default 8: with 21 PRNs missing, each is
+    /// searched every 15 s at a third of the cost of searching all of them every 5 s.
+    pub search_batch: usize,
     /// Reference week for the 10-bit week rollover and the receive time until a subframe 1
     /// gives the full week.
     pub reference_week: i32,
@@ -191,6 +196,7 @@ impl ReceiverConfig {
             obs_interval_ms: 100,
             block_ms: 20,
             search_interval_ms: 5000,
+            search_batch: 8,
             reference_week,
             pvt: Some(PvtConfig::default()),
             smoothing: Some(HatchConfig::default()),
@@ -218,6 +224,9 @@ impl ReceiverConfig {
                 "a multiple of 20 ms from 20 to 10000",
                 self.obs_interval_ms.to_string(),
             );
+        }
+        if self.search_batch == 0 {
+            return bad("search_batch", "at least 1", "0".into());
         }
         if !(1..=1000).contains(&self.block_ms) {
             return bad("block_ms", "1 to 1000 ms", self.block_ms.to_string());
@@ -466,6 +475,7 @@ pub fn run(
     let epoch_n = ((fs * cfg.obs_interval_ms as f64 * 1e-3).round() as u64).max(1);
     let search_n = (fs * cfg.search_interval_ms as f64 * 1e-3).round() as u64;
     let mut next_search = start.0.saturating_add(search_n);
+    let mut search_cursor = 0usize;
     let mut buf = vec![Complex32::new(0.0, 0.0); block_n];
     let mut total = 0u64;
     loop {
@@ -474,7 +484,7 @@ pub fn run(
             while next_search <= pos {
                 next_search += search_n;
             }
-            let found = periodic_search(src, &mut acq, &mut head, cfg, &slots)?;
+            let found = periodic_search(src, &mut acq, &mut head, cfg, &slots, &mut search_cursor)?;
             for a in found {
                 st.start_channel(&mut slots, &ch_cfg, &a)?;
                 report.acquired_later.push(a);
@@ -539,14 +549,17 @@ fn is_active(ch: &TrackingChannel) -> bool {
     ch.state() != ChannelState::Idle
 }
 
-/// The periodic search on the samples from the current position: PRNs without an active
-/// channel, when a slot is free; returns the detections that get a channel, strongest first.
+/// The periodic search on the samples from the current position: up to `search_batch` PRNs
+/// without an active channel, in turn from `cursor` (an index into `cfg.prns`, advanced past
+/// the last PRN taken), when a slot is free; returns the detections that get a channel,
+/// strongest first.
 fn periodic_search(
     src: &SampleSource,
     acq: &mut Acquirer,
     head: &mut [Complex32],
     cfg: &ReceiverConfig,
     slots: &[Slot],
+    cursor: &mut usize,
 ) -> Result<Vec<AcqResult>, ReceiverError> {
     let active: Vec<Prn> = slots
         .iter()
@@ -554,13 +567,23 @@ fn periodic_search(
         .map(|s| s.channel.prn())
         .collect();
     let free = cfg.max_channels.saturating_sub(active.len());
-    let prns: Vec<Prn> = cfg
-        .prns
-        .iter()
-        .copied()
-        .filter(|p| !active.contains(p))
-        .collect();
-    if free == 0 || prns.is_empty() {
+    if free == 0 {
+        return Ok(Vec::new());
+    }
+    let n = cfg.prns.len();
+    let mut prns: Vec<Prn> = Vec::with_capacity(cfg.search_batch);
+    let first = *cursor;
+    for i in 0..n {
+        let k = (first + i) % n;
+        if prns.len() == cfg.search_batch {
+            break;
+        }
+        if !active.contains(&cfg.prns[k]) {
+            prns.push(cfg.prns[k]);
+            *cursor = (k + 1) % n;
+        }
+    }
+    if prns.is_empty() {
         return Ok(Vec::new());
     }
     let at = src.position();

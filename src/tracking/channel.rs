@@ -518,7 +518,15 @@ impl TrackingChannel {
                 LoopOrder::Second
             };
         } else if state == ChannelState::PullIn {
-            self.pull_in_doppler_hz = self.carrier.frequency_hz();
+            // Restart point of a later weak-signal pull-in: the frequency of the last sound
+            // lock (bit-aligned narrow tracking, or 1 ms tracking of a strong signal), else
+            // the acquisition's. A 1 ms lock declared on a weak signal may sit on a noise- or
+            // false-lock frequency (seen 190 Hz off at 30 dB-Hz), so it does not count.
+            let sound = self.state == ChannelState::BitSynced
+                || (self.state == ChannelState::Tracking && !self.weak_signal);
+            if sound {
+                self.pull_in_doppler_hz = self.carrier.frequency_hz();
+            }
             // Wide pull-in: first-order FLL alone; the PLL joins when the FLL hands over.
             self.fll_wide = true;
             self.fll_err_avg = 0.0;
@@ -722,8 +730,10 @@ impl TrackingChannel {
         }
         if let Some(weak) = switch_weak {
             self.weak_signal = weak;
-            if self.state == ChannelState::PullIn && self.fll_wide {
-                // The 1 ms wide FLL only added noise: restart from the pull-in's Doppler.
+            if self.state == ChannelState::PullIn && weak {
+                // The 1 ms FLL (wide or narrow) only added noise at this C/N0, and a 5 ms
+                // Costas FLL started far off can settle on its false lock at +-1/(2T) =
+                // +-100 Hz (seen at 30 dB-Hz): restart from the pull-in's Doppler.
                 self.carrier.reset(self.pull_in_doppler_hz);
             }
             self.set_phase(self.state);
