@@ -476,42 +476,66 @@ pub fn run(
     let search_n = (fs * cfg.search_interval_ms as f64 * 1e-3).round() as u64;
     let mut next_search = start.0.saturating_add(search_n);
     let mut search_cursor = 0usize;
+    // Two block buffers: the next block is read (and decoded) while the channels work on the
+    // current one, so the file input is off the critical path.
     let mut buf = vec![Complex32::new(0.0, 0.0); block_n];
+    let mut next_buf = vec![Complex32::new(0.0, 0.0); block_n];
+    // Samples in the block starting at `pos`: up to the next epoch and the next search.
+    let block_len = |pos: u64, next_search: u64| -> usize {
+        let mut want = block_n.min((epoch_n - pos % epoch_n) as usize);
+        if search_n > 0 && next_search > pos {
+            want = want.min((next_search - pos) as usize);
+        }
+        want
+    };
     let mut total = 0u64;
-    loop {
-        let pos = src.position().0;
-        if search_n > 0 && pos >= next_search {
-            while next_search <= pos {
-                next_search += search_n;
-            }
-            let found = periodic_search(src, &mut acq, &mut head, cfg, &slots, &mut search_cursor)?;
+    let first_pos = src.position().0;
+    let mut current = src.read_block(&mut buf[..block_len(first_pos, next_search)])?;
+    while let Some((at, len)) = current {
+        let end = at + len as u64;
+        // The search (if one is due at `end`) runs after this block, before the next one.
+        let search_due = search_n > 0 && end.0 >= next_search;
+        let mut next_search_after = next_search;
+        while search_due && next_search_after <= end.0 {
+            next_search_after += search_n;
+        }
+        let want = block_len(end.0, next_search_after);
+        let block = SampleBlock {
+            start: at,
+            samples: &buf[..len],
+        };
+        let (_, next) = rayon::join(
+            || {
+                slots.par_iter_mut().for_each(|s| {
+                    s.output.clear();
+                    s.channel.process(&block, &mut s.output);
+                })
+            },
+            || src.read_block(&mut next_buf[..want]),
+        );
+        st.on_block(&slots, fs);
+        total += len as u64;
+        if end.0 % epoch_n == 0 {
+            st.on_epoch(end, &slots);
+        }
+        if search_due {
+            next_search = next_search_after;
+            let found = periodic_search(
+                src,
+                end,
+                &mut acq,
+                &mut head,
+                cfg,
+                &slots,
+                &mut search_cursor,
+            )?;
             for a in found {
                 st.start_channel(&mut slots, &ch_cfg, &a)?;
                 report.acquired_later.push(a);
             }
         }
-        let to_epoch = (epoch_n - pos % epoch_n) as usize;
-        let mut want = block_n.min(to_epoch);
-        if search_n > 0 && next_search > pos {
-            want = want.min((next_search - pos) as usize);
-        }
-        let Some((at, len)) = src.read_block(&mut buf[..want])? else {
-            break;
-        };
-        let block = SampleBlock {
-            start: at,
-            samples: &buf[..len],
-        };
-        slots.par_iter_mut().for_each(|s| {
-            s.output.clear();
-            s.channel.process(&block, &mut s.output);
-        });
-        st.on_block(&slots, fs);
-        total += len as u64;
-        let end = at + len as u64;
-        if end.0 % epoch_n == 0 {
-            st.on_epoch(end, &slots);
-        }
+        current = next?;
+        std::mem::swap(&mut buf, &mut next_buf);
     }
     for (k, slot) in slots.iter().enumerate() {
         st.retire(k, &slot.channel);
@@ -549,12 +573,13 @@ fn is_active(ch: &TrackingChannel) -> bool {
     ch.state() != ChannelState::Idle
 }
 
-/// The periodic search on the samples from the current position: up to `search_batch` PRNs
+/// The periodic search on the samples from `at`: up to `search_batch` PRNs
 /// without an active channel, in turn from `cursor` (an index into `cfg.prns`, advanced past
 /// the last PRN taken), when a slot is free; returns the detections that get a channel,
 /// strongest first.
 fn periodic_search(
     src: &SampleSource,
+    at: SampleIndex,
     acq: &mut Acquirer,
     head: &mut [Complex32],
     cfg: &ReceiverConfig,
@@ -586,7 +611,6 @@ fn periodic_search(
     if prns.is_empty() {
         return Ok(Vec::new());
     }
-    let at = src.position();
     if src.try_read_at(at, head)? < head.len() {
         return Ok(Vec::new());
     }
