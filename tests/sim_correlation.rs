@@ -70,14 +70,7 @@ fn correlation_matches_truth() {
     sc.duration_s = 0.35;
     // A clock without oscillator noise: the test isolates the synthesis (a noisy clock bends
     // the Doppler inside the window, which is the clock's truth, not the kernel's).
-    sc.receiver[0].clock = ClockConfig {
-        bias_s: 1e-4,
-        drift_s_s: 2e-7,
-        preset: None,
-        h0: Some(0.0),
-        h_minus1: None,
-        h_minus2: None,
-    };
+    sc.receiver[0].clock = ClockConfig::noiseless(1e-4, 2e-7);
     sc.nav_data = NavDataMode::Pilot;
     sc.satellites.max_count = Some(4);
     sc.cn0.dbhz = Some(45.0);
@@ -183,14 +176,7 @@ fn delivered_cn0_matches() {
         sc.nav_data = NavDataMode::Pilot;
         sc.satellites.prns = Some(vec![prn]);
         sc.cn0.dbhz = Some(cn0_set);
-        sc.receiver[0].clock = ClockConfig {
-            bias_s: 1e-4,
-            drift_s_s: 2e-7,
-            preset: None,
-            h0: Some(0.0),
-            h_minus1: None,
-            h_minus2: None,
-        };
+        sc.receiver[0].clock = ClockConfig::noiseless(1e-4, 2e-7);
         let fs = sc.output.sample_rate_hz;
         let (x, truth) = simulate_to_memory(&sc).unwrap();
         let ant = &truth.antennas[0];
@@ -236,14 +222,7 @@ fn data_bits_in_the_signal_match_truth() {
     sc.satellites.prns = Some(vec![15]);
     sc.cn0.dbhz = Some(45.0);
     sc.truth.satellite_rate_hz = 1000.0;
-    sc.receiver[0].clock = ClockConfig {
-        bias_s: 1e-4,
-        drift_s_s: 2e-7,
-        preset: None,
-        h0: Some(0.0),
-        h_minus1: None,
-        h_minus2: None,
-    };
+    sc.receiver[0].clock = ClockConfig::noiseless(1e-4, 2e-7);
     let fs = sc.output.sample_rate_hz;
     let (x, truth) = simulate_to_memory(&sc).unwrap();
     let rows: Vec<SatTruthRow> = truth.antennas[0].rows_of(Prn(15)).copied().collect();

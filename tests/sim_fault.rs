@@ -33,14 +33,7 @@ fn scenario() -> Scenario {
     sc.cn0.dbhz = Some(55.0);
     sc.truth.satellite_rate_hz = 100.0;
     // No oscillator noise: the replica follows the truth rows linearly between them.
-    sc.receiver[0].clock = ClockConfig {
-        bias_s: 1e-4,
-        drift_s_s: 2e-7,
-        preset: None,
-        h0: Some(0.0),
-        h_minus1: None,
-        h_minus2: None,
-    };
+    sc.receiver[0].clock = ClockConfig::noiseless(1e-4, 2e-7);
     sc
 }
 

@@ -67,14 +67,7 @@ fn truth_geometry_matches_rtklib_states() {
         sc.atmosphere.iono = false;
         sc.atmosphere.tropo = false;
         sc.truth.satellite_rate_hz = 100.0;
-        sc.receiver[0].clock = ClockConfig {
-            bias_s: 0.0,
-            drift_s_s: 0.0,
-            preset: None,
-            h0: Some(0.0),
-            h_minus1: None,
-            h_minus2: None,
-        };
+        sc.receiver[0].clock = ClockConfig::noiseless(0.0, 0.0);
         let (_, truth) = simulate_to_memory(&sc).unwrap();
         let rx = truth.receivers[0].1[0].position;
         let t_rx = GpsTime::new(week as i32, tow + 0.075);

@@ -172,6 +172,21 @@ pub struct ClockConfig {
     pub h_minus2: Option<f64>,
 }
 
+impl ClockConfig {
+    /// A clock with an initial bias (s) and a constant drift (s/s) and no oscillator noise
+    /// (tests that compare a signal with its truth sample by sample).
+    pub fn noiseless(bias_s: f64, drift_s_s: f64) -> ClockConfig {
+        ClockConfig {
+            bias_s,
+            drift_s_s,
+            preset: None,
+            h0: Some(0.0),
+            h_minus1: None,
+            h_minus2: None,
+        }
+    }
+}
+
 impl Default for ClockConfig {
     fn default() -> Self {
         ClockConfig {
