@@ -22,7 +22,7 @@ use gnssrx::receiver::{self, ReceiverConfig, ReceiverSink, RunReport};
 use gnssrx::signal::Prn;
 use gnssrx::sim::run::Simulation;
 use gnssrx::sim::scenario::Scenario;
-use gnssrx::sim::truth::AntennaTruth;
+use gnssrx::sim::truth::{sat_truth_at, AntennaTruth};
 use gnssrx::tracking::channel::{ChannelOutput, ChannelState};
 use gnssrx::units::SPEED_OF_LIGHT_M_S;
 use num_complex::Complex32;
@@ -246,19 +246,6 @@ fn decoded_ephemerides_equal_the_simulator_input() {
     }
 }
 
-/// Truth pseudorange of `prn` at receiver time `t_rx_s` (s since the first sample), linearly
-/// interpolated between the truth rows (10 Hz; the range changes by < 1 mm from linearity).
-fn truth_pseudorange_m(truth: &AntennaTruth, prn: Prn, t_rx_s: f64) -> Option<f64> {
-    let rows: Vec<_> = truth.rows_of(prn).collect();
-    let k = rows.partition_point(|r| r.t_rx_s <= t_rx_s);
-    if k == 0 || k >= rows.len() {
-        return None;
-    }
-    let (a, b) = (rows[k - 1], rows[k]);
-    let u = (t_rx_s - a.t_rx_s) / (b.t_rx_s - a.t_rx_s);
-    Some(a.pseudorange_m + u * (b.pseudorange_m - a.pseudorange_m))
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -279,6 +266,10 @@ fn bit_and_frame_sync_are_right_in_every_trial_at_30_dbhz() {
         let scn = scenario(seed, SYNC_START_TOW_S, SYNC_DURATION_S, SYNC_CN0_DBHZ);
         let (sim, path, truth) = simulate(&scn, &format!("lnav_sim_decode_sync_{seed}"));
         let prns: Vec<Prn> = sim.satellites.iter().map(|s| s.eph.prn).collect();
+        let rows: BTreeMap<Prn, Vec<_>> = prns
+            .iter()
+            .map(|&p| (p, truth.rows_of(p).collect()))
+            .collect();
         let (got, report) = process(&path, acq.clone(), prns.clone());
         let mut worst_m = 0.0f64;
         for prn in &prns {
@@ -300,7 +291,8 @@ fn bit_and_frame_sync_are_right_in_every_trial_at_30_dbhz() {
                 .sats
                 .iter()
                 .filter_map(|o| {
-                    truth_pseudorange_m(&truth, o.prn, t_rx_s).map(|t| (o.prn, o.pseudorange_m - t))
+                    sat_truth_at(rows.get(&o.prn)?, t_rx_s)
+                        .map(|(t, _)| (o.prn, o.pseudorange_m - t))
                 })
                 .collect();
             if diffs.len() < 2 {

@@ -26,7 +26,7 @@ use gnssrx::signal::Prn;
 use gnssrx::sim::constellation::nominal_ephemerides;
 use gnssrx::sim::run::{simulate_to_memory, Simulation};
 use gnssrx::sim::scenario::Scenario;
-use gnssrx::sim::truth::SatTruthRow;
+use gnssrx::sim::truth::{sat_truth_at, SatTruthRow};
 use std::collections::BTreeMap;
 
 /// Signal simulated, s: frame sync needs two preambles a subframe apart after bit sync (those
@@ -62,21 +62,6 @@ impl ReceiverSink for Collect {
             self.first_fix = Some(self.epochs.len() - 1);
         }
     }
-}
-
-/// Truth of `prn` at receiver-clock time `t_rx_s`, linear between the 10 Hz truth rows.
-fn truth_at(rows: &[&SatTruthRow], t_rx_s: f64) -> Option<(f64, f64)> {
-    let i = rows.partition_point(|r| r.t_rx_s <= t_rx_s);
-    if i == 0 || i >= rows.len() {
-        return None;
-    }
-    let (a, b) = (rows[i - 1], rows[i]);
-    let w = (t_rx_s - a.t_rx_s) / (b.t_rx_s - a.t_rx_s);
-    let lerp = |x: f64, y: f64| x + w * (y - x);
-    Some((
-        lerp(a.pseudorange_m, b.pseudorange_m),
-        lerp(a.carrier_phase_cycles, b.carrier_phase_cycles),
-    ))
 }
 
 fn rms(v: &[f64]) -> f64 {
@@ -146,7 +131,7 @@ fn pseudorange_and_carrier_phase_match_truth() {
             if s.lli != 0 {
                 continue;
             }
-            let Some((t_pr, t_ph)) = truth_at(&rows[&s.prn], t_rx_s) else {
+            let Some((t_pr, t_ph)) = sat_truth_at(&rows[&s.prn], t_rx_s) else {
                 continue;
             };
             pr.push((s.prn, s.pseudorange_m - t_pr));

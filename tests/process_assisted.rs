@@ -3,6 +3,9 @@
 //! 12 s at 2 MHz: the first fix within 8 s of the file start, and RAIM detecting and excluding
 //! a 50 m pseudorange step on one satellite.
 
+mod cli_run;
+
+use cli_run::gnssrx_json;
 use gnssrx::frames::Lla;
 use gnssrx::io::rinex::nav::read_nav;
 use gnssrx::io::{SampleSource, SourceConfig};
@@ -13,7 +16,6 @@ use gnssrx::sim::run::simulate_to_dir;
 use gnssrx::sim::scenario::{CodeFault, Scenario};
 use gnssrx::testkit::shared_testdata;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 /// Issue 6: with `--nav` the first fix within 8 s of the file start.
 const MAX_ASSISTED_TTFF_S: f64 = 8.0;
@@ -56,24 +58,21 @@ fn assisted_start_fixes_within_8_s() {
     let Some((_, nav)) = scenario(&dir.join("sim"), false) else {
         return;
     };
-    let o = Command::new(env!("CARGO_BIN_EXE_gnssrx"))
-        .arg("process")
-        .arg(dir.join("sim/rx.ci8"))
-        .arg("--nav")
-        .arg(&nav)
-        .arg("--truth")
-        .arg(dir.join("sim/rx_truth.csv"))
-        .args(["--ref-week", "2190", "--json", "--quiet", "--out"])
-        .arg(dir.join("rx"))
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let path = |p: PathBuf| p.display().to_string();
+    let v = gnssrx_json([
+        "process".to_string(),
+        path(dir.join("sim/rx.ci8")),
+        "--nav".into(),
+        path(nav),
+        "--truth".into(),
+        path(dir.join("sim/rx_truth.csv")),
+        "--ref-week".into(),
+        "2190".into(),
+        "--json".into(),
+        "--quiet".into(),
+        "--out".into(),
+        path(dir.join("rx")),
+    ]);
     let ttff = v["ttff_s"].as_f64().expect("a fix");
     let tracked = v["satellites"]["tracked"].as_array().unwrap().len();
     let h = v["stats_raw"]["horizontal_rms_m"].as_f64().unwrap();

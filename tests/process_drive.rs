@@ -3,8 +3,10 @@
 //! processed by `gnssrx process` without assistance: issue 6's driving budget, horizontal RMS
 //! of the raw solutions against the simulator's truth at most 2 m.
 
+mod cli_run;
+
+use cli_run::gnssrx_json;
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use gnssrx::sim::run::simulate_to_dir;
 use gnssrx::sim::scenario::Scenario;
@@ -27,22 +29,19 @@ fn drive_raw_horizontal_rms_within_2_m() {
     sc.truth.receiver_rate_hz = 10.0;
     sc.validate().unwrap();
     simulate_to_dir(&sc, None, &dir.join("sim"), &mut |_, _| {}).unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_gnssrx"))
-        .arg("process")
-        .arg(dir.join("sim/car.ci8"))
-        .arg("--truth")
-        .arg(dir.join("sim/car_truth.csv"))
-        .args(["--ref-week", "2190", "--json", "--quiet", "--out"])
-        .arg(dir.join("rx"))
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let path = |p: PathBuf| p.display().to_string();
+    let v = gnssrx_json([
+        "process".to_string(),
+        path(dir.join("sim/car.ci8")),
+        "--truth".into(),
+        path(dir.join("sim/car_truth.csv")),
+        "--ref-week".into(),
+        "2190".into(),
+        "--json".into(),
+        "--quiet".into(),
+        "--out".into(),
+        path(dir.join("rx")),
+    ]);
     let ttff = v["ttff_s"].as_f64().expect("a fix");
     let raw = &v["stats_raw"];
     let h = raw["horizontal_rms_m"].as_f64().unwrap();

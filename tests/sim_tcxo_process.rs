@@ -6,8 +6,10 @@
 //! The TCXO's short-term noise is band-limited (see `sim::clock`); before that, its white FM
 //! to 50 Hz made the scalar PLL lose lock every few seconds and no ephemeris was decoded.
 
+mod cli_run;
+
+use cli_run::gnssrx_json as gnssrx;
 use std::path::PathBuf;
-use std::process::Command;
 
 /// Budgets for a static 40 s run at 45 dB-Hz with a TCXO: the horizontal one is the
 /// demo's (issue 6); measured 0.63 m horizontal and 1.93 m vertical, so the vertical budget
@@ -17,16 +19,6 @@ const MAX_RAW_HORIZONTAL_RMS_M: f64 = 1.0;
 const MAX_RAW_VERTICAL_RMS_M: f64 = 2.5;
 /// Fewest satellites with a decoded ephemeris (static.toml shows 6).
 const MIN_SATELLITES_WITH_EPHEMERIS: usize = 5;
-
-fn gnssrx(args: &[&str]) -> serde_json::Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_gnssrx"))
-        .args(args)
-        .output()
-        .expect("run gnssrx");
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(0), "gnssrx {args:?}: {stderr}");
-    serde_json::from_slice(&o.stdout).expect("one JSON document")
-}
 
 #[test]
 fn tcxo_scenario_processes_to_a_fix() {
@@ -41,8 +33,8 @@ fn tcxo_scenario_processes_to_a_fix() {
     std::fs::write(&scenario, edited).unwrap();
     let sim_dir = dir.join("sim");
     let s = |p: &PathBuf| p.display().to_string();
-    gnssrx(&["simulate", &s(&scenario), "--out", &s(&sim_dir), "--json"]);
-    let v = gnssrx(&[
+    gnssrx(["simulate", &s(&scenario), "--out", &s(&sim_dir), "--json"]);
+    let v = gnssrx([
         "process",
         &s(&sim_dir.join("rx.ci8")),
         "--truth",

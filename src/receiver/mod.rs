@@ -596,18 +596,15 @@ fn periodic_search(
         return Ok(Vec::new());
     }
     let n = cfg.prns.len();
-    let mut prns: Vec<Prn> = Vec::with_capacity(cfg.search_batch);
-    let first = *cursor;
-    for i in 0..n {
-        let k = (first + i) % n;
-        if prns.len() == cfg.search_batch {
-            break;
-        }
-        if !active.contains(&cfg.prns[k]) {
-            prns.push(cfg.prns[k]);
-            *cursor = (k + 1) % n;
-        }
+    let taken: Vec<usize> = (0..n)
+        .map(|i| (*cursor + i) % n)
+        .filter(|&k| !active.contains(&cfg.prns[k]))
+        .take(cfg.search_batch)
+        .collect();
+    if let Some(&last) = taken.last() {
+        *cursor = (last + 1) % n;
     }
+    let prns: Vec<Prn> = taken.iter().map(|&k| cfg.prns[k]).collect();
     if prns.is_empty() {
         return Ok(Vec::new());
     }

@@ -302,6 +302,24 @@ pub fn read_receiver_csv(path: &Path) -> Result<Vec<ReceiverTruthRow>, TruthRead
     Ok(rows)
 }
 
+/// Pseudorange (m) and carrier phase (cycles) of one satellite at receiver-clock time
+/// `t_rx_s` (s since the first sample), linear between its truth rows (`rows`: one PRN, in
+/// time order, e.g. `AntennaTruth::rows_of(prn).collect()`); `None` outside their span. At the
+/// 10 Hz default rate the range departs from linearity by well under 1 mm.
+pub fn sat_truth_at(rows: &[&SatTruthRow], t_rx_s: f64) -> Option<(f64, f64)> {
+    let i = rows.partition_point(|r| r.t_rx_s <= t_rx_s);
+    if i == 0 || i >= rows.len() {
+        return None;
+    }
+    let (a, b) = (rows[i - 1], rows[i]);
+    let w = (t_rx_s - a.t_rx_s) / (b.t_rx_s - a.t_rx_s);
+    let lerp = |x: f64, y: f64| x + w * (y - x);
+    Some((
+        lerp(a.pseudorange_m, b.pseudorange_m),
+        lerp(a.carrier_phase_cycles, b.carrier_phase_cycles),
+    ))
+}
+
 /// Truth position and velocity at GPS time `t`, interpolated linearly between the rows
 /// around it (rows sorted by time); `None` outside the rows' span.
 pub fn truth_at(rows: &[ReceiverTruthRow], t: GpsTime) -> Option<(Position<Ecef>, Vector<Ecef>)> {
