@@ -1,8 +1,9 @@
 //! Criterion bench: cold search of all 32 PRNs over ±5 kHz (500 Hz step, 21 rows), 1 ms
 //! coherent x 10 non-coherent, on 4 MHz complex samples (seeded noise plus one 45 dB-Hz
-//! satellite), single dwell (the default) and with the 20-block verification dwell
-//! (multiple-dwell detector, 8 candidates per PRN). Target: at most 0.1 s per search on the
-//! 2-core build machine.
+//! satellite): the default multiple-dwell detector (20-block verification dwell, 8 candidates
+//! per PRN, the SBAS and QZSS codes searched for strong signals to cancel), as a first search
+//! and as a later one (SBAS/QZSS states predicted), and the single dwell. Target: at most
+//! 0.1 s per search on the 2-core build machine.
 //!
 //! Run: `cargo bench --bench acquisition -- --measurement-time 3 --warm-up-time 1`.
 
@@ -34,21 +35,30 @@ fn samples(len: usize) -> Vec<Complex32> {
 }
 
 fn cold_32(c: &mut Criterion) {
-    let verified = AcqConfig {
-        verify_noncoherent: 20,
+    let single = AcqConfig {
+        verify_noncoherent: 0,
         ..AcqConfig::default()
     };
-    for (name, cfg) in [
-        ("acq_cold_32prn_5khz_1msx10_4MHz", AcqConfig::default()),
-        ("acq_cold_32prn_5khz_1msx10_verify20_4MHz", verified),
-    ] {
-        let mut acq = Acquirer::new(FS_HZ, &cfg).expect("config");
-        let x = samples(acq.samples_needed());
-        let prns: Vec<Prn> = Prn::all().collect();
-        c.bench_function(name, |b| {
-            b.iter(|| acq.cold(&x, SampleIndex(0), &prns).expect("search"))
-        });
-    }
+    let prns: Vec<Prn> = Prn::all().collect();
+    // Default detector, first search of a recording: the SBAS and QZSS codes are searched too
+    // (each iteration starts more than their refresh interval after the previous one).
+    let mut acq = Acquirer::new(FS_HZ, &AcqConfig::default()).expect("config");
+    let x = samples(acq.samples_needed());
+    let mut at = 0u64;
+    c.bench_function("acq_cold_32prn_5khz_1msx10_verify20_4MHz", |b| {
+        b.iter(|| {
+            at += 60 * FS_HZ as u64;
+            acq.cold(&x, SampleIndex(at), &prns).expect("search")
+        })
+    });
+    // Default detector, a later search within the refresh interval (SBAS/QZSS predicted).
+    c.bench_function("acq_again_32prn_5khz_1msx10_verify20_4MHz", |b| {
+        b.iter(|| acq.cold(&x, SampleIndex(at), &prns).expect("search"))
+    });
+    let mut acq = Acquirer::new(FS_HZ, &single).expect("config");
+    c.bench_function("acq_cold_32prn_5khz_1msx10_single_4MHz", |b| {
+        b.iter(|| acq.cold(&x, SampleIndex(0), &prns).expect("search"))
+    });
 }
 
 criterion_group!(benches, cold_32);

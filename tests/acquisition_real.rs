@@ -11,8 +11,13 @@
 //! half of the file, searched independently, give the same Doppler (within 250 Hz) and code
 //! phase (within 1 chip, after predicting the first half's code offset to the second half's
 //! start with its Doppler). Every detection is printed.
+//!
+//! The default detector is the multiple dwell; on the 4 MHz file it is also run on twelve
+//! windows 40 ms apart, where every detection outside the reference list must pass the same
+//! check, and the strong SBAS and QZSS signals it cancels must include QZSS PRN 194 (J02) and
+//! its L1S code PRN 184 (a wrong code table could not correlate at 45+ dB-Hz).
 
-use gnssrx::acquisition::{AcqConfig, AcqOutcome, AcqResult, Acquirer, SearchRequest};
+use gnssrx::acquisition::{AcqConfig, AcqOutcome, AcqResult, Acquirer, L1Signal, SearchRequest};
 use gnssrx::io::{SampleFormat, SampleSource, SourceConfig};
 use gnssrx::signal::{Prn, CA_CHIP_RATE_HZ};
 use gnssrx::testkit::shared_testdata;
@@ -60,12 +65,14 @@ fn chip_diff(a: f64, b: f64) -> f64 {
     d.min(1023.0 - d)
 }
 
-/// Search the two halves of `x` independently and check that `r` (found on the whole file)
-/// is seen in both with the same Doppler and code phase.
+/// Search the two halves of `x` independently and check that `r` (found on the whole file or
+/// a window of it) is seen in both with the same Doppler and code phase. Each half is searched
+/// cold first; if that misses, with a narrow search at `r`'s state predicted to the half's
+/// start (±250 Hz, ±1 chip: its threshold counts only those cells, so a weak genuine signal
+/// shows while a false alarm repeats there with probability Pfa).
 fn check_halves(fs_hz: f64, x: &[num_complex::Complex32], cfg: &AcqConfig, r: &AcqResult) {
     let half = x.len() / 2;
-    // Each half is searched with as many 1 ms blocks as it holds (at most 100), so that a
-    // genuine weak satellite shows in both while a false alarm does not repeat.
+    // Each half is searched with as many 1 ms blocks as it holds (at most 100), single dwell.
     let half_ms = (half as f64 / (fs_hz * 1e-3)).floor() as u32;
     let cfg = AcqConfig {
         noncoherent: half_ms.clamp(1, HALVES_MAX_BLOCKS),
@@ -73,49 +80,42 @@ fn check_halves(fs_hz: f64, x: &[num_complex::Complex32], cfg: &AcqConfig, r: &A
         ..cfg.clone()
     };
     let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();
-    let a = acq.cold(&x[..half], SampleIndex(0), &[r.prn]).unwrap()[0];
-    let Some(a) = a.found() else {
-        panic!(
-            "{} found on the whole file but not in the first half: {a:?}",
-            r.prn
-        );
-    };
-    let b_at = SampleIndex(half as u64);
-    let predicted = a.code_offset_at(b_at, fs_hz);
-    let consistent = |b: &AcqResult| {
-        let to_chips = |offset: f64| (1023.0 - offset * CA_CHIP_RATE_HZ / fs_hz).rem_euclid(1023.0);
-        let dchip = chip_diff(to_chips(predicted), b.code_phase_chips);
-        let df = (a.doppler_hz - b.doppler_hz).abs();
-        println!(
-            "  halves {}: Doppler {:+.1} / {:+.1} Hz, code diff {dchip:.3} chips",
-            r.prn, a.doppler_hz, b.doppler_hz
-        );
-        df <= MAX_HALVES_DOPPLER_DIFF_HZ && dchip <= MAX_HALVES_CODE_DIFF_CHIPS
-    };
-    let b = acq.cold(&x[half..], b_at, &[r.prn]).unwrap()[0];
-    if b.found().is_some_and(consistent) {
-        return;
-    }
-    // Not (consistently) found by a cold search of the second half: a narrow search of the
-    // second half in the consistency window itself (its threshold counts only those cells, so
-    // a weak genuine signal shows while a false alarm repeats there with probability Pfa).
-    println!("  halves {}: second half cold {b:?}; narrow search", r.prn);
     let chip_samples = fs_hz / CA_CHIP_RATE_HZ;
-    let req = SearchRequest::narrow(
-        r.prn,
-        a.doppler_hz,
-        MAX_HALVES_DOPPLER_DIFF_HZ,
-        predicted,
-        MAX_HALVES_CODE_DIFF_CHIPS * chip_samples,
-    );
-    let b = acq.search(&x[half..], b_at, &[req]).unwrap()[0];
-    let Some(b) = b.found() else {
-        panic!(
-            "{} found in the first half but not in the second: {b:?}",
+    let to_chips = |offset: f64| (1023.0 - offset / chip_samples).rem_euclid(1023.0);
+    let near = |a: &AcqResult, b: &AcqResult| {
+        let dchip = chip_diff(to_chips(a.code_offset_at(b.at, fs_hz)), b.code_phase_chips);
+        (a.doppler_hz - b.doppler_hz).abs() <= MAX_HALVES_DOPPLER_DIFF_HZ
+            && dchip <= MAX_HALVES_CODE_DIFF_CHIPS
+    };
+    let mut search_half = |from: usize, to: usize| -> AcqResult {
+        let at = SampleIndex(from as u64);
+        let cold = acq.cold(&x[from..to], at, &[r.prn]).unwrap()[0];
+        if let Some(c) = cold.found().filter(|c| near(r, c)) {
+            return *c;
+        }
+        println!(
+            "  halves {}: cold search from {from}: {cold:?}; narrow search",
             r.prn
         );
+        let req = SearchRequest::narrow(
+            r.prn,
+            r.doppler_hz,
+            MAX_HALVES_DOPPLER_DIFF_HZ,
+            r.code_offset_at(at, fs_hz),
+            MAX_HALVES_CODE_DIFF_CHIPS * chip_samples,
+        );
+        let out = acq.search(&x[from..to], at, &[req]).unwrap()[0];
+        *out.found()
+            .unwrap_or_else(|| panic!("{} not found in the half from {from}: {out:?}", r.prn))
     };
-    assert!(consistent(b), "{}: halves disagree", r.prn);
+    let a = search_half(0, half);
+    let b = search_half(half, x.len());
+    let dchip = chip_diff(to_chips(a.code_offset_at(b.at, fs_hz)), b.code_phase_chips);
+    println!(
+        "  halves {}: Doppler {:+.1} / {:+.1} Hz, code diff {dchip:.3} chips",
+        r.prn, a.doppler_hz, b.doppler_hz
+    );
+    assert!(near(&a, &b), "{}: halves disagree", r.prn);
 }
 
 /// Check the expected PRNs against reference Dopplers and any other detection by halves.
@@ -227,4 +227,83 @@ fn gnsssdr_2ms_prn1() {
         );
         check_halves(fs_hz, &x, &acq_cfg, r);
     }
+}
+
+/// Default (multiple-dwell) searches of the 4 MHz file at 0, 40, ..., 440 ms: the reference
+/// PRNs are found in every window; any other detection passes the halves check (each PRN
+/// once, then its later detections must agree with it within 250 Hz); the cancelled signals
+/// include J02 (QZSS PRN 194) and J02-L1S (PRN 184) above 44 dB-Hz.
+#[test]
+fn pocketsdr_4mhz_windows_multiple_dwell() {
+    const WINDOW_STEP_S: f64 = 0.04;
+    const WINDOWS: usize = 12;
+    const MIN_J02_CN0_DBHZ: f64 = 44.0;
+    let Some(path) = shared_testdata("if/pocketsdr_L1_20211202_084700_4MHz_IQ.bin") else {
+        return;
+    };
+    let mut cfg = SourceConfig::new(path)
+        .with_format(SampleFormat::Ci8)
+        .with_fs_hz(4e6);
+    cfg.q_negate = true;
+    let (fs_hz, x) = open(cfg);
+    let acq_cfg = AcqConfig::default();
+    let mut acq = Acquirer::new(fs_hz, &acq_cfg).unwrap();
+    let prns: Vec<Prn> = Prn::all().collect();
+    let reference = [16u8, 26, 29, 31, 32];
+    let mut confirmed: Vec<AcqResult> = Vec::new();
+    let mut others = 0usize;
+    for w in 0..WINDOWS {
+        let start = (w as f64 * WINDOW_STEP_S * fs_hz).round() as usize;
+        let at = SampleIndex(start as u64);
+        let out = acq.cold(&x[start..], at, &prns).unwrap();
+        print(&format!("window {w}"), &out);
+        let cancelled: Vec<String> = acq
+            .cancelled()
+            .iter()
+            .map(|c| format!("{} {:.1}", c.signal, c.cn0_dbhz))
+            .collect();
+        println!("window {w}: cancelled {}", cancelled.join(", "));
+        for name in [L1Signal::Qzss(194), L1Signal::Qzss(184)] {
+            let c = acq.cancelled().iter().find(|c| c.signal == name);
+            assert!(
+                c.is_some_and(|c| c.cn0_dbhz > MIN_J02_CN0_DBHZ),
+                "window {w}: {name} not cancelled at > {MIN_J02_CN0_DBHZ} dB-Hz: {c:?}"
+            );
+        }
+        for &prn in &reference {
+            assert!(
+                out[prn as usize - 1].found().is_some(),
+                "window {w}: G{prn:02} not found"
+            );
+        }
+        for r in out.iter().filter_map(|o| o.found()) {
+            if reference.contains(&r.prn.0) {
+                continue;
+            }
+            others += 1;
+            if let Some(c) = confirmed.iter().find(|c| c.prn == r.prn) {
+                let df = (c.doppler_hz - r.doppler_hz).abs();
+                assert!(
+                    df <= MAX_HALVES_DOPPLER_DIFF_HZ,
+                    "window {w}: {} at {:+.1} Hz, confirmed at {:+.1} Hz",
+                    r.prn,
+                    r.doppler_hz,
+                    c.doppler_hz
+                );
+                continue;
+            }
+            println!(
+                "window {w}: {} not in the reference list: halves check",
+                r.prn
+            );
+            check_halves(fs_hz, &x, &acq_cfg, r);
+            confirmed.push(*r);
+        }
+    }
+    let list: Vec<String> = confirmed.iter().map(|c| c.prn.to_string()).collect();
+    println!(
+        "{others} detections outside the reference list over {WINDOWS} windows, all from \
+         satellites confirmed by halves: {}",
+        list.join(" ")
+    );
 }

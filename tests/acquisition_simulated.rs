@@ -225,8 +225,9 @@ fn detects_and_locates_at_50_and_40_dbhz() {
 /// Doppler grid, the 3.9-samples-per-chip code grid and data bits) against a CFAR threshold of
 /// 3.86 at Pfa 1e-3 over 84 000 cells; the ideal (loss-free) detector would reach 62 %, and
 /// the single dwell measured 11 of 50. The multiple-dwell detector
-/// (`verify_noncoherent: 20`) takes the 8 strongest first-dwell peaks to a 20-block
-/// verification dwell on fresh samples (threshold for Pfa 1e-3 over the 96 verified cells):
+/// (`verify_noncoherent: 20`, the default) takes the 8 strongest first-dwell peaks to a 20-block
+/// verification dwell on fresh samples (threshold for Pfa 1e-3 over the 96 verified cells;
+/// the default):
 /// 45 of 50 detected in the same trials (seeds below; 1 of the 45 has a code error of
 /// 0.62 sample, in a trial outside the 20 used here). Over these 20 trials: every detection
 /// (cold or narrow) is within half a Doppler step and 0.5 sample; the cold multiple-dwell
@@ -239,12 +240,12 @@ fn detects_35_dbhz_cold_and_narrow() {
     const MIN_NARROW_DETECTIONS: usize = 18;
     const MAX_CODE_ERR_SAMPLES: f64 = 0.5;
     let fs_hz = 4e6;
-    let cfg = AcqConfig {
-        verify_noncoherent: 20,
+    let mut acq = Acquirer::new(fs_hz, &AcqConfig::default()).unwrap();
+    let single_cfg = AcqConfig {
+        verify_noncoherent: 0,
         ..AcqConfig::default()
     };
-    let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();
-    let mut single = Acquirer::new(fs_hz, &AcqConfig::default()).unwrap();
+    let mut single = Acquirer::new(fs_hz, &single_cfg).unwrap();
     let step = acq.doppler_step_hz();
     let (mut cold, mut narrow, mut single_cold) = (0usize, 0usize, 0usize);
     for trial in 0..TRIALS {
@@ -291,7 +292,7 @@ fn detects_35_dbhz_cold_and_narrow() {
 
 /// 30 dB-Hz with 10 ms coherent x 10 non-coherent and alternate-block bit-transition avoidance
 /// (random data bits): detected in at least 90 % of 50 seeded trials. 2 MHz (not a multiple of
-/// 1.023 MHz), Doppler window ±1 kHz (grid step 50 Hz, 41 rows) to keep the test short; the
+/// 1.023 MHz), single dwell (the long coherent time alone), Doppler window ±1 kHz (grid step 50 Hz, 41 rows) to keep the test short; the
 /// CFAR threshold counts the cells of this window.
 #[test]
 fn detects_30_dbhz_with_10ms_coherent() {
@@ -303,6 +304,7 @@ fn detects_30_dbhz_with_10ms_coherent() {
         noncoherent: 10,
         doppler_max_hz: 1000.0,
         bit_mode: BitTransitionMode::AlternateBlocks,
+        verify_noncoherent: 0,
         ..AcqConfig::default()
     };
     let mut acq = Acquirer::new(fs_hz, &cfg).unwrap();

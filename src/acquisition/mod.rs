@@ -177,7 +177,7 @@ impl Default for AcqConfig {
             doppler_step_hz: None,
             pfa: 1e-3,
             bit_mode: BitTransitionMode::Contiguous,
-            verify_noncoherent: 0,
+            verify_noncoherent: 20,
             verify_candidates: 8,
         }
     }
@@ -319,6 +319,67 @@ impl SearchRequest {
     }
 }
 
+/// A GPS satellite whose state is known to the caller (one the receiver tracks), to be
+/// cancelled from a multiple-dwell search ([`Acquirer::search_with_known`]): its code offset at
+/// the search's first sample ([`AcqResult::code_offset_samples`] convention) and Doppler.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KnownSignal {
+    /// Satellite.
+    pub prn: Prn,
+    /// Samples from the search's first sample to the next code start.
+    pub code_offset_samples: f64,
+    /// Doppler, Hz.
+    pub doppler_hz: f64,
+}
+
+/// An L1 C/A-family signal: a GPS satellite, or an SBAS or QZSS signal, which the acquisition
+/// only cancels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum L1Signal {
+    /// GPS PRN 1-32.
+    Gps(Prn),
+    /// SBAS PRN 120-158.
+    Sbas(u8),
+    /// QZSS L1S PRN 183-191 or L1 C/A PRN 193-202.
+    Qzss(u8),
+}
+
+impl L1Signal {
+    /// The PRN number.
+    pub fn prn_number(&self) -> u8 {
+        match *self {
+            L1Signal::Gps(p) => p.0,
+            L1Signal::Sbas(p) | L1Signal::Qzss(p) => p,
+        }
+    }
+}
+
+impl std::fmt::Display for L1Signal {
+    /// RINEX 3 satellite names: `G05`, `S43` (SBAS PRN 143), `J02` (QZSS PRN 194); a QZSS
+    /// L1S code is `J02-L1S` (PRN 184, from the same satellite).
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            L1Signal::Gps(p) => write!(f, "{p}"),
+            L1Signal::Sbas(p) => write!(f, "S{:02}", p.saturating_sub(100)),
+            L1Signal::Qzss(p) if p < 193 => write!(f, "J{:02}-L1S", p.saturating_sub(182)),
+            L1Signal::Qzss(p) => write!(f, "J{:02}", p.saturating_sub(192)),
+        }
+    }
+}
+
+/// A signal cancelled from a verification dwell (see [`Acquirer::cancelled`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CancelledSignal {
+    /// Which signal.
+    pub signal: L1Signal,
+    /// Samples from the search's first sample to the next code start.
+    pub code_offset_samples: f64,
+    /// Doppler, Hz.
+    pub doppler_hz: f64,
+    /// C/N0 from its first dwell, dB-Hz (NaN for a signal given as known).
+    pub cn0_dbhz: f64,
+}
+
 /// A detected satellite, ready for the handover to tracking.
 ///
 /// Convention: `code_offset_samples` is the (fractional) number of samples from sample `at` to
@@ -348,11 +409,28 @@ impl AcqResult {
     /// The code offset (samples to the next code start) predicted at sample `at`, following the
     /// code Doppler (`1.023 MHz · (1 + f_D / L1)`). For narrow re-acquisition windows.
     pub fn code_offset_at(&self, at: SampleIndex, fs_hz: f64) -> f64 {
-        let period_samples = fs_hz * crate::signal::CA_CODE_PERIOD_S
-            / (1.0 + self.doppler_hz / crate::signal::L1_HZ);
-        let next_start = self.code_offset_samples + (self.at - at) as f64;
-        next_start.rem_euclid(period_samples)
+        code_offset_moved(
+            self.code_offset_samples,
+            self.doppler_hz,
+            self.at,
+            at,
+            fs_hz,
+        )
     }
+}
+
+/// A code offset (samples from `from` to the next code start) moved to sample `to`, following
+/// the code Doppler (`1.023 MHz · (1 + f_D / L1)`).
+pub(crate) fn code_offset_moved(
+    code_offset_samples: f64,
+    doppler_hz: f64,
+    from: SampleIndex,
+    to: SampleIndex,
+    fs_hz: f64,
+) -> f64 {
+    let period_samples =
+        fs_hz * crate::signal::CA_CODE_PERIOD_S / (1.0 + doppler_hz / crate::signal::L1_HZ);
+    (code_offset_samples + (from - to) as f64).rem_euclid(period_samples)
 }
 
 /// The outcome of one PRN search.

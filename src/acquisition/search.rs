@@ -6,12 +6,13 @@
 //! Units: Hz, samples, chips. References: Borre et al. (2007) ch. 6; IS-GPS-200 3.2.1.3.
 
 use super::{
-    detect, refine, verify, AcqConfig, AcqError, AcqOutcome, AcqResult, BitTransitionMode,
-    CodeWindow, DopplerWindow, SearchRequest,
+    code_offset_moved, detect, refine, verify, AcqConfig, AcqError, AcqOutcome, AcqResult,
+    BitTransitionMode, CancelledSignal, CodeWindow, DopplerWindow, KnownSignal, L1Signal,
+    SearchRequest,
 };
 use crate::signal::{
-    ca_code, sample_code_into, CaCode, Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH, CA_CODE_PERIOD_S,
-    L1_HZ,
+    ca_code, other_l1ca_code, sample_code_into, CaCode, Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH,
+    CA_CODE_PERIOD_S, L1_HZ, OTHER_L1CA_PRNS,
 };
 use crate::units::SampleIndex;
 use num_complex::Complex32;
@@ -30,6 +31,21 @@ const NOISE_EXCLUSION_CHIPS: f64 = 2.0;
 const XCORR_POWER_RATIO_DB: f64 = 18.0;
 /// Tolerance around whole-kHz Doppler offsets for cross-correlation images, Hz.
 const XCORR_DOPPLER_TOL_HZ: f64 = 100.0;
+
+/// Multiple dwell: a first dwell that passes the CFAR threshold for this false-alarm
+/// probability is a strong detection, verified on the raw samples and then cancelled from the
+/// others' verification dwell.
+const STRONG_PFA: f64 = 1e-6;
+/// Blocks of the first dwell of the SBAS and QZSS codes, which is searched on whole FFT bins
+/// only (1 kHz at 1 ms; only strong signals matter).
+const INTERFERER_BLOCKS: usize = 5;
+/// The SBAS and QZSS codes are searched again when the last search of them is older than
+/// this (s of samples) or later than the current one; in between, their states are predicted
+/// with their Doppler (a 5 Hz error moves the code by 0.03 chip in 10 s).
+const INTERFERER_REFRESH_S: f64 = 10.0;
+/// Longest coherent time at which the SBAS and QZSS codes are searched (their search costs
+/// as many rows as the GPS search; beyond 2 ms it would dominate).
+const MAX_INTERFERER_COHERENT_MS: usize = 2;
 
 /// Noise-cell histogram (values over their row's noise mean): bins and bin width.
 const HIST_BINS: usize = 512;
@@ -85,10 +101,11 @@ struct Scratch {
     acc: Vec<f32>,
     hist: Vec<u32>,
     replica: Vec<f32>,
-    /// Verification: carrier ramp and wiped block (`N + 2·lag_stride`), first-dwell
+    /// Verification: carrier ramp and wiped block (`N + 2·lag_stride`, real and imaginary
+    /// parts apart), first-dwell
     /// candidates, and the saved band around a row's peak while its second peak is found.
     ramp: Vec<Complex32>,
-    wiped: Vec<Complex32>,
+    wiped: Vec<f32>,
     cands: Vec<SetPeak>,
     saved: Vec<f32>,
 }
@@ -141,6 +158,8 @@ struct Plan {
     first_span: usize,
     replicas: Vec<f32>,
     hyp_phasors: [[Complex32; verify::PARTS]; 4],
+    /// The CPU has AVX2 and FMA (the first and verification dwells run their AVX2 builds).
+    avx2: bool,
 }
 
 /// FFT acquisition engine: build once per sample rate and config, search many times.
@@ -151,6 +170,18 @@ pub struct Acquirer {
     pool: Vec<Mutex<Scratch>>,
     /// Mean sample power over the first dwell and over the verification dwell.
     powers: Powers,
+    /// Multiple dwell: first-dwell candidates per request, the signals cancelled from the
+    /// verification dwell, the verification span with them cancelled, and cancellation
+    /// scratch (one code period).
+    cands: Vec<Vec<SetPeak>>,
+    cancelled: Vec<CancelledSignal>,
+    /// The strong SBAS and QZSS signals of the last search of their codes, and its first
+    /// sample (they are searched again after [`INTERFERER_REFRESH_S`], predicted in between).
+    others: Vec<CancelledSignal>,
+    others_at: Option<SampleIndex>,
+    clean: Vec<Complex32>,
+    cancel_chips: Vec<f32>,
+    cancel_replica: Vec<Complex32>,
 }
 
 /// Mean `|x|²` of the first-dwell span and of the verification span (their ratio scales the
@@ -169,6 +200,65 @@ struct Verified {
     power: [f32; verify::LAGS],
     /// Mean noise cell of the verification dwell.
     noise_mean: f64,
+}
+
+/// Which part of a first dwell to compute: at most `max_blocks` blocks of each set, the rows
+/// whose index is a multiple of `row_stride`; `full`: candidates for the verification dwell
+/// and the tail-fitted noise shape (without: the peak and a moment-matched shape only, enough
+/// to find strong signals).
+#[derive(Clone, Copy)]
+struct DwellShape {
+    max_blocks: usize,
+    row_stride: i64,
+    full: bool,
+}
+
+impl DwellShape {
+    /// Every block and row, candidates and tail fit.
+    const FULL: DwellShape = DwellShape {
+        max_blocks: usize::MAX,
+        row_stride: 1,
+        full: true,
+    };
+}
+
+/// The first dwell of one request: its best peak, the set it is in, the cells searched.
+#[derive(Clone, Copy)]
+struct FirstDwell {
+    peak: SetPeak,
+    set: usize,
+    cells: usize,
+}
+
+/// Samples `start..start + samples.len()` of a search (the raw samples from 0, or the
+/// verification span with the known signals cancelled).
+#[derive(Clone, Copy)]
+struct SampleView<'a> {
+    samples: &'a [Complex32],
+    start: usize,
+}
+
+impl<'a> SampleView<'a> {
+    /// Samples `from..from + len` of the search, if the view holds them all.
+    fn get(&self, from: usize, len: usize) -> Option<&'a [Complex32]> {
+        let a = from.checked_sub(self.start)?;
+        self.samples.get(a..a + len)
+    }
+}
+
+/// After the first dwell: an outcome, or (multiple dwell) a verification still to run.
+enum Stage {
+    Done(AcqOutcome),
+    Pending(FirstDwell),
+}
+
+/// A refined detection: the [`AcqResult`] fields that do not name the signal.
+#[derive(Clone, Copy)]
+struct Refined {
+    code_phase_chips: f64,
+    code_offset_samples: f64,
+    doppler_hz: f64,
+    cn0_dbhz: f64,
 }
 
 /// Best cell of one set of blocks.
@@ -221,8 +311,12 @@ impl Acquirer {
 
         // Code resampled so that `coherent_ms` periods fill exactly n samples.
         let fs_eff = n as f64 / t_nominal_s;
-        let codes: Vec<CaCode> = Prn::all().map(ca_code).collect();
-        let mut code_spectra = vec![Complex32::new(0.0, 0.0); 32 * n];
+        // GPS PRN 1-32 at indices 0..32, then the SBAS and QZSS codes (interferers only).
+        let codes: Vec<CaCode> = Prn::all()
+            .map(ca_code)
+            .chain(other_signals().filter_map(|s| other_l1ca_code(s.prn_number())))
+            .collect();
+        let mut code_spectra = vec![Complex32::new(0.0, 0.0); codes.len() * n];
         let mut replica = vec![0.0f32; n];
         let mut scratch = vec![Complex32::new(0.0, 0.0); fft_scratch];
         let scale = 1.0 / n as f32;
@@ -307,13 +401,18 @@ impl Acquirer {
                     hist: vec![0; HIST_BINS],
                     replica: vec![0.0; n],
                     ramp: vec![Complex32::new(0.0, 0.0); n + 2 * lag_stride],
-                    wiped: vec![Complex32::new(0.0, 0.0); n + 2 * lag_stride],
+                    wiped: vec![0.0; 2 * (n + 2 * lag_stride)],
                     cands: Vec::with_capacity(2 * cfg.verify_candidates as usize + 2),
                     saved: vec![0.0; 2 * exclusion_lags + 1],
                 })
             })
             .collect();
         let spectra = vec![Complex32::new(0.0, 0.0); block_starts.len() * sub * n];
+        let period_len = if verify_k > 0 {
+            (fs_hz * CA_CODE_PERIOD_S * 1.001).ceil() as usize + 3 + 2 * verify::MAX_CANCEL_TAPS
+        } else {
+            0
+        };
         Ok(Acquirer {
             plan: Plan {
                 fs_hz,
@@ -341,12 +440,27 @@ impl Acquirer {
                 first_span,
                 replicas,
                 hyp_phasors: verify::hypothesis_phasors(step_hz, n, fs_hz),
+                avx2: crate::dsp::kernel::detected_isa() != crate::dsp::kernel::KernelIsa::Portable,
             },
             spectra,
             needed: vec![false; sub],
             pool,
             powers: Powers::default(),
+            cands: Vec::new(),
+            cancelled: Vec::with_capacity(64),
+            others: Vec::with_capacity(32),
+            others_at: None,
+            clean: vec![Complex32::new(0.0, 0.0); if verify_k > 0 { span - first_span } else { 0 }],
+            cancel_chips: vec![0.0; period_len],
+            cancel_replica: vec![Complex32::new(0.0, 0.0); period_len],
         })
+    }
+
+    /// The signals the last multiple-dwell search cancelled from its verification dwell (its
+    /// strong GPS detections, the known signals and strong QZSS L1 C/A signals), code offsets
+    /// at that search's first sample.
+    pub fn cancelled(&self) -> &[CancelledSignal] {
+        &self.cancelled
     }
 
     /// Samples one search reads (from the first sample given).
@@ -402,15 +516,186 @@ impl Acquirer {
         at: SampleIndex,
         requests: &[SearchRequest],
     ) -> Result<Vec<AcqOutcome>, AcqError> {
-        self.prepare(samples, requests)?;
-        let (plan, spectra, pool, powers) = (&self.plan, &self.spectra, &self.pool, self.powers);
-        let mut out: Vec<AcqOutcome> = requests
-            .par_iter()
-            .map(|req| {
-                let slot = rayon::current_thread_index().unwrap_or(0) % pool.len();
-                let mut guard = pool[slot].lock().unwrap_or_else(|e| e.into_inner());
-                plan.search_one(spectra, &mut guard, samples, at, req, powers, None)
-                    .0
+        self.search_with_known(samples, at, requests, &[])
+    }
+
+    /// [`Acquirer::search`], with signals whose state is already known (satellites the
+    /// receiver tracks) cancelled from the verification dwell as well as the strong
+    /// detections of this search (multiple dwell only; see the module doc). A known signal
+    /// whose PRN is among the requests is ignored.
+    pub fn search_with_known(
+        &mut self,
+        samples: &[Complex32],
+        at: SampleIndex,
+        requests: &[SearchRequest],
+        known: &[KnownSignal],
+    ) -> Result<Vec<AcqOutcome>, AcqError> {
+        for k in known {
+            if Prn::new(k.prn.0).is_none() {
+                return Err(AcqError::Prn(k.prn.0));
+            }
+            if !(k.code_offset_samples.is_finite() && k.doppler_hz.abs() <= 100_000.0) {
+                return Err(AcqError::InvalidConfig {
+                    field: "known signal",
+                    value: format!(
+                        "{}: code offset {} samples, Doppler {} Hz",
+                        k.prn, k.code_offset_samples, k.doppler_hz
+                    ),
+                    expected: "a finite code offset and a Doppler within ±100 kHz",
+                });
+            }
+        }
+        let plan = &self.plan;
+        let verifying = plan.verify_k > 0;
+        let refresh_others = verifying
+            && plan.coherent_ms <= MAX_INTERFERER_COHERENT_MS
+            && self.others_at.map_or(true, |t| {
+                at < t || (at - t) as f64 / plan.fs_hz > INTERFERER_REFRESH_S
+            });
+        self.prepare(samples, requests, refresh_others)?;
+        let plan = &self.plan;
+        let (spectra, pool, powers) = (&self.spectra, &self.pool, self.powers);
+        let raw = SampleView { samples, start: 0 };
+
+        if self.cands.len() < requests.len() {
+            self.cands.resize_with(requests.len(), Vec::new);
+        }
+        // First dwell of every request; a single dwell decides here, a multiple dwell verifies
+        // the strong detections on the raw samples and keeps the others' candidates. With a
+        // multiple dwell, the SBAS and QZSS codes are searched too, for strong signals to cancel.
+        let (stages, others): (Vec<Stage>, Vec<Option<CancelledSignal>>) = rayon::join(
+            || {
+                requests
+                    .par_iter()
+                    .zip(self.cands.par_iter_mut())
+                    .map(|(req, cands)| {
+                        let mut s = lock_scratch(pool);
+                        let code = req.prn.0 as usize - 1;
+                        let fd =
+                            plan.first_dwell(spectra, &mut s, req, code, DwellShape::FULL, None);
+                        if !verifying || plan.passes_first(&fd, STRONG_PFA) {
+                            let out = plan.decide(raw, samples, at, req.prn, &fd, &mut s, powers);
+                            return Stage::Done(out.0);
+                        }
+                        cands.clear();
+                        cands.extend_from_slice(&s.cands);
+                        Stage::Pending(fd)
+                    })
+                    .collect()
+            },
+            || {
+                if !refresh_others {
+                    return Vec::new();
+                }
+                let cold = SearchRequest::cold(Prn(1), plan.cfg.doppler_max_hz);
+                let blocks = INTERFERER_BLOCKS.min(plan.cfg.noncoherent as usize);
+                other_signals()
+                    .enumerate()
+                    .collect::<Vec<_>>()
+                    .into_par_iter()
+                    .map(|(i, signal)| {
+                        let code = 32 + i;
+                        let mut s = lock_scratch(pool);
+                        let shape = DwellShape {
+                            max_blocks: blocks,
+                            row_stride: plan.sub as i64,
+                            full: false,
+                        };
+                        let fd = plan.first_dwell(spectra, &mut s, &cold, code, shape, None);
+                        plan.passes_first(&fd, STRONG_PFA).then(|| {
+                            let r = plan.refine(samples, code, &fd.peak, None, &mut s.replica);
+                            CancelledSignal {
+                                signal,
+                                code_offset_samples: r.code_offset_samples,
+                                doppler_hz: r.doppler_hz,
+                                cn0_dbhz: r.cn0_dbhz,
+                            }
+                        })
+                    })
+                    .collect()
+            },
+        );
+        if refresh_others {
+            self.others.clear();
+            self.others.extend(others.into_iter().flatten());
+            self.others_at = Some(at);
+        }
+        let plan = &self.plan;
+        let mut view = raw;
+        let mut verify_powers = powers;
+        self.cancelled.clear();
+        if stages.iter().any(|st| matches!(st, Stage::Pending(_))) {
+            let searched = |p: Prn| requests.iter().any(|r| r.prn == p);
+            self.cancelled.extend(
+                stages
+                    .iter()
+                    .filter_map(|st| match st {
+                        Stage::Done(AcqOutcome::Found(r)) => Some(CancelledSignal {
+                            signal: L1Signal::Gps(r.prn),
+                            code_offset_samples: r.code_offset_samples,
+                            doppler_hz: r.doppler_hz,
+                            cn0_dbhz: r.cn0_dbhz,
+                        }),
+                        _ => None,
+                    })
+                    .chain(
+                        known
+                            .iter()
+                            .filter(|k| !searched(k.prn))
+                            .map(|k| CancelledSignal {
+                                signal: L1Signal::Gps(k.prn),
+                                code_offset_samples: k.code_offset_samples,
+                                doppler_hz: k.doppler_hz,
+                                cn0_dbhz: f64::NAN,
+                            }),
+                    )
+                    .chain(self.others.iter().map(|c| CancelledSignal {
+                        code_offset_samples: code_offset_moved(
+                            c.code_offset_samples,
+                            c.doppler_hz,
+                            self.others_at.unwrap_or(at),
+                            at,
+                            plan.fs_hz,
+                        ),
+                        ..*c
+                    })),
+            );
+            if !self.cancelled.is_empty() {
+                let lo = plan.first_span;
+                self.clean.copy_from_slice(&samples[lo..plan.span]);
+                for k in &self.cancelled {
+                    let code = code_index(k.signal);
+                    verify::cancel_known(
+                        &mut self.clean,
+                        lo,
+                        plan.fs_hz,
+                        &plan.codes[code],
+                        k.code_offset_samples,
+                        k.doppler_hz,
+                        &mut self.cancel_chips,
+                        &mut self.cancel_replica,
+                    );
+                }
+                verify_powers.verify = mean_power(&self.clean);
+                view = SampleView {
+                    samples: &self.clean,
+                    start: lo,
+                };
+            }
+        }
+        let mut out: Vec<AcqOutcome> = stages
+            .into_par_iter()
+            .zip(requests.par_iter())
+            .zip(self.cands.par_iter())
+            .map(|((stage, req), cands)| match stage {
+                Stage::Done(o) => o,
+                Stage::Pending(fd) => {
+                    let mut s = lock_scratch(pool);
+                    s.cands.clear();
+                    s.cands.extend_from_slice(cands);
+                    plan.decide(view, samples, at, req.prn, &fd, &mut s, verify_powers)
+                        .0
+                }
             })
             .collect();
         out.sort_by_key(|o| o.prn());
@@ -426,18 +711,21 @@ impl Acquirer {
         at: SampleIndex,
         request: &SearchRequest,
     ) -> Result<AcqSurface, AcqError> {
-        self.prepare(samples, std::slice::from_ref(request))?;
+        self.prepare(samples, std::slice::from_ref(request), false)?;
         let mut all = Vec::new();
         let mut guard = self.pool[0].lock().unwrap_or_else(|e| e.into_inner());
-        let (outcome, set, noise_mean) = self.plan.search_one(
+        let fd = self.plan.first_dwell(
             &self.spectra,
             &mut guard,
-            samples,
-            at,
             request,
-            self.powers,
+            request.prn.0 as usize - 1,
+            DwellShape::FULL,
             Some(&mut all),
         );
+        let raw = SampleView { samples, start: 0 };
+        let (outcome, set, noise_mean) =
+            self.plan
+                .decide(raw, samples, at, request.prn, &fd, &mut guard, self.powers);
         let (lo, hi) = self.plan.row_range(&request.doppler);
         let rows = (hi - lo + 1) as usize;
         let per_set = rows * self.plan.lags;
@@ -452,10 +740,12 @@ impl Acquirer {
     }
 
     /// Check the input and compute the block spectra for the residuals the requests need.
+    /// `whole_bins`: the residual-0 spectra are needed too (the SBAS and QZSS search).
     fn prepare(
         &mut self,
         samples: &[Complex32],
         requests: &[SearchRequest],
+        whole_bins: bool,
     ) -> Result<(), AcqError> {
         let plan = &self.plan;
         if samples.len() < plan.span {
@@ -465,6 +755,7 @@ impl Acquirer {
             });
         }
         self.needed.iter_mut().for_each(|b| *b = false);
+        self.needed[0] = whole_bins;
         for req in requests {
             if Prn::new(req.prn.0).is_none() {
                 return Err(AcqError::Prn(req.prn.0));
@@ -506,9 +797,6 @@ impl Acquirer {
                 }
             }
         }
-        let mean_power = |x: &[Complex32]| {
-            x.iter().map(|v| v.norm_sqr() as f64).sum::<f64>() / x.len().max(1) as f64
-        };
         if plan.verify_k > 0 {
             self.powers = Powers {
                 first: mean_power(&samples[..plan.first_span]),
@@ -531,12 +819,42 @@ impl Acquirer {
                 for ((o, s), p) in out.iter_mut().zip(x).zip(ph) {
                     *o = s * p;
                 }
-                let slot = rayon::current_thread_index().unwrap_or(0) % pool.len();
-                let mut guard = pool[slot].lock().unwrap_or_else(|e| e.into_inner());
-                plan.fwd.process_with_scratch(out, &mut guard.fft);
+                plan.fwd
+                    .process_with_scratch(out, &mut lock_scratch(pool).fft);
             });
         Ok(())
     }
+}
+
+/// The SBAS and QZSS signals, in the order of their codes after GPS PRN 1-32.
+fn other_signals() -> impl Iterator<Item = L1Signal> {
+    OTHER_L1CA_PRNS.into_iter().flatten().map(|p| {
+        if p < 183 {
+            L1Signal::Sbas(p)
+        } else {
+            L1Signal::Qzss(p)
+        }
+    })
+}
+
+/// Index of a signal's code in [`Plan::codes`].
+fn code_index(signal: L1Signal) -> usize {
+    match signal {
+        L1Signal::Gps(p) => p.0 as usize - 1,
+        other => 32 + other_signals().position(|s| s == other).unwrap_or(0),
+    }
+}
+
+/// This thread's work buffers (a poisoned lock only means another search panicked; every
+/// buffer is rewritten before it is read).
+fn lock_scratch(pool: &[Mutex<Scratch>]) -> std::sync::MutexGuard<'_, Scratch> {
+    let slot = rayon::current_thread_index().unwrap_or(0) % pool.len();
+    pool[slot].lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Mean `|x|²`.
+fn mean_power(x: &[Complex32]) -> f64 {
+    x.iter().map(|v| v.norm_sqr() as f64).sum::<f64>() / x.len().max(1) as f64
 }
 
 /// Turn detections that are cross-correlation images of a much stronger detection in the same
@@ -673,33 +991,74 @@ impl Plan {
         }
     }
 
-    /// Scan the surface of one request; returns the outcome, the kept set and its noise mean.
-    /// With `surface`, every row of every set is appended to it.
-    #[allow(clippy::too_many_arguments)]
-    fn search_one(
+    /// Scan the first-dwell surface of one request: the best peak over the sets, its set and
+    /// the cells searched; with a verification dwell, its candidates are left in `s.cands`.
+    /// `shape` limits the blocks and rows (see [`DwellShape`]). With `surface`, every row of
+    /// every set is appended to it. Runs the AVX2 build when the CPU has it.
+    fn first_dwell(
         &self,
         spectra: &[Complex32],
         s: &mut Scratch,
-        samples: &[Complex32],
-        at: SampleIndex,
         req: &SearchRequest,
-        powers: Powers,
+        code: usize,
+        shape: DwellShape,
+        surface: Option<&mut Vec<f32>>,
+    ) -> FirstDwell {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected at construction.
+            return unsafe { self.first_dwell_avx2(spectra, s, req, code, shape, surface) };
+        }
+        self.first_dwell_body(spectra, s, req, code, shape, surface)
+    }
+
+    /// [`Plan::first_dwell`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn first_dwell_avx2(
+        &self,
+        spectra: &[Complex32],
+        s: &mut Scratch,
+        req: &SearchRequest,
+        code: usize,
+        shape: DwellShape,
+        surface: Option<&mut Vec<f32>>,
+    ) -> FirstDwell {
+        self.first_dwell_body(spectra, s, req, code, shape, surface)
+    }
+
+    #[inline(always)]
+    fn first_dwell_body(
+        &self,
+        spectra: &[Complex32],
+        s: &mut Scratch,
+        req: &SearchRequest,
+        code: usize,
+        shape: DwellShape,
         mut surface: Option<&mut Vec<f32>>,
-    ) -> (AcqOutcome, usize, f64) {
+    ) -> FirstDwell {
+        let DwellShape {
+            max_blocks,
+            row_stride,
+            full,
+        } = shape;
         let (n, lags, sub) = (self.n, self.lags, self.sub as i64);
-        let p = req.prn.0 as usize - 1;
-        let code_spec = &self.code_spectra[p * n..(p + 1) * n];
+        let code_spec = &self.code_spectra[code * n..(code + 1) * n];
         let (lo, hi) = self.row_range(&req.doppler);
-        let rows = (hi - lo + 1) as usize;
+        let row_stride = row_stride.max(1);
+        let in_stride = move |i: &i64| i.rem_euclid(row_stride) == 0;
+        let rows = (lo..=hi).filter(in_stride).count().max(1);
         let (w_start, w_len) = self.lag_window(&req.code);
         let seg1 = w_start..(w_start + w_len).min(lags);
         let seg2 = 0..(w_start + w_len).saturating_sub(lags);
-        let verifying = self.verify_k > 0;
+        let verifying = self.verify_k > 0 && full;
         s.cands.clear();
 
         let mut best_set = 0usize;
         let mut best: Option<SetPeak> = None;
         for (set_idx, &(b0, b1)) in self.sets.iter().enumerate() {
+            let b1 = b1.min(b0.saturating_add(max_blocks.max(1)));
+            let k = (b1 - b0) as f64;
             let mut peak = SetPeak {
                 value: f32::NEG_INFINITY,
                 row: lo,
@@ -708,7 +1067,7 @@ impl Plan {
                 right: 0.0,
                 noise_mean: 0.0,
                 metric: f64::NEG_INFINITY,
-                k_eff: self.cfg.noncoherent as f64,
+                k_eff: k,
                 set: set_idx,
             };
             let e = self.exclusion_lags;
@@ -717,7 +1076,7 @@ impl Plan {
             let mut norm_second_moment = 0.0f64;
             s.hist.iter_mut().for_each(|h| *h = 0);
             let noise_cells = (lags - (2 * e + 1)) as f64;
-            for i in lo..=hi {
+            for i in (lo..=hi).filter(in_stride) {
                 let shift = i.div_euclid(sub).rem_euclid(n as i64) as usize;
                 let j = i.rem_euclid(sub) as usize;
                 s.acc.iter_mut().for_each(|a| *a = 0.0);
@@ -744,6 +1103,8 @@ impl Plan {
                 if noise_mean > 0.0 {
                     norm_second_moment +=
                         (total_sq - excluded_sq) / (noise_cells * noise_mean * noise_mean);
+                }
+                if noise_mean > 0.0 && full {
                     let scale = (1.0 / (noise_mean * HIST_BIN_WIDTH)) as f32;
                     let top = (HIST_BINS - 1) as f32;
                     for &a in s.acc.iter() {
@@ -797,14 +1158,13 @@ impl Plan {
             // Moment-matched Gamma shape of the noise cells: K for Gaussian noise, fewer when
             // strong satellites' cross-correlations or non-stationary noise widen the spread.
             let variance = norm_second_moment / rows as f64 - 1.0;
-            let k = self.cfg.noncoherent as f64;
             if variance > 0.0 {
                 peak.k_eff = (1.0 / variance).clamp(MIN_K_EFF, k);
             }
             // Tail-matched shape: the Gamma whose survival equals the empirical exceedance
             // fraction at a high level of the noise histogram; keep the smaller (heavier) one.
             let total_cells = noise_cells * rows as f64;
-            if total_cells >= MIN_TAIL_CELLS {
+            if total_cells >= MIN_TAIL_CELLS && full {
                 let k_tail = tail_matched_shape(&s.hist, total_cells, k);
                 peak.k_eff = peak.k_eff.min(k_tail);
             }
@@ -816,23 +1176,60 @@ impl Plan {
                 best_set = set_idx;
             }
         }
-        let peak = best.expect("at least one block set");
-        let not_found = AcqOutcome::NotFound {
-            prn: req.prn,
-            metric: peak.metric,
-        };
-        let chosen = if verifying {
-            self.verify_candidates(samples, req.prn, s, powers)
+        FirstDwell {
+            peak: best.expect("at least one block set"),
+            set: best_set,
+            cells: rows * w_len * self.sets.len(),
+        }
+    }
+
+    /// Whether the first dwell alone passes the CFAR threshold for `pfa`.
+    fn passes_first(&self, fd: &FirstDwell, pfa: f64) -> bool {
+        let threshold = detect::metric_threshold(pfa, fd.cells, fd.peak.k_eff);
+        fd.peak.metric.is_finite() && fd.peak.metric > threshold
+    }
+
+    /// The outcome of one request after its first dwell: single dwell, the CFAR threshold on
+    /// the first dwell; multiple dwell, the verification of `s.cands` on `view`. Returns the
+    /// outcome, the kept set and its noise mean.
+    #[allow(clippy::too_many_arguments)]
+    fn decide(
+        &self,
+        view: SampleView,
+        samples: &[Complex32],
+        at: SampleIndex,
+        prn: Prn,
+        fd: &FirstDwell,
+        s: &mut Scratch,
+        powers: Powers,
+    ) -> (AcqOutcome, usize, f64) {
+        let chosen = if self.verify_k > 0 {
+            self.verify_candidates(view, prn, s, powers)
                 .map(|(c, v)| (c, Some(v)))
         } else {
-            let cells = rows * w_len * self.sets.len();
-            let threshold = detect::metric_threshold(self.cfg.pfa, cells, peak.k_eff);
-            (peak.metric.is_finite() && peak.metric > threshold).then_some((peak, None))
+            self.passes_first(fd, self.cfg.pfa)
+                .then_some((fd.peak, None))
         };
         match chosen {
-            None => (not_found, best_set, peak.noise_mean),
+            None => (
+                AcqOutcome::NotFound {
+                    prn,
+                    metric: fd.peak.metric,
+                },
+                fd.set,
+                fd.peak.noise_mean,
+            ),
             Some((c, v)) => {
-                let result = self.refine(samples, at, req.prn, &c, v, &mut s.replica);
+                let r = self.refine(samples, prn.0 as usize - 1, &c, v, &mut s.replica);
+                let result = AcqResult {
+                    prn,
+                    at,
+                    code_phase_chips: r.code_phase_chips,
+                    code_offset_samples: r.code_offset_samples,
+                    doppler_hz: r.doppler_hz,
+                    metric: c.metric,
+                    cn0_dbhz: r.cn0_dbhz,
+                };
                 (AcqOutcome::Found(result), c.set, c.noise_mean)
             }
         }
@@ -842,10 +1239,40 @@ impl Plan {
     /// fresh samples, each over `LAGS × HYPOTHESES` cells around it, against the threshold for
     /// the configured Pfa over all the cells of all candidates; the first that passes is
     /// returned. The noise floor is the candidate row's first-dwell floor scaled by the number
-    /// of blocks and by the ratio of the mean sample powers of the two dwells.
+    /// of blocks and by the ratio of the mean sample powers of the two dwells. Runs the AVX2
+    /// build when the CPU has it.
     fn verify_candidates(
         &self,
-        samples: &[Complex32],
+        view: SampleView,
+        prn: Prn,
+        s: &mut Scratch,
+        powers: Powers,
+    ) -> Option<(SetPeak, Verified)> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 and FMA were detected at construction.
+            return unsafe { self.verify_candidates_avx2(view, prn, s, powers) };
+        }
+        self.verify_candidates_body(view, prn, s, powers)
+    }
+
+    /// [`Plan::verify_candidates`] compiled for AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn verify_candidates_avx2(
+        &self,
+        view: SampleView,
+        prn: Prn,
+        s: &mut Scratch,
+        powers: Powers,
+    ) -> Option<(SetPeak, Verified)> {
+        self.verify_candidates_body(view, prn, s, powers)
+    }
+
+    #[inline(always)]
+    fn verify_candidates_body(
+        &self,
+        view: SampleView,
         prn: Prn,
         s: &mut Scratch,
         powers: Powers,
@@ -887,7 +1314,7 @@ impl Plan {
             for &nominal in starts {
                 let m = ((nominal as f64 - c0) / period).ceil();
                 let cs = (c0 + m * period).round() as usize;
-                let Some(x) = samples.get(cs - stride..cs + n + stride) else {
+                let Some(x) = view.get(cs - stride, n + 2 * stride) else {
                     continue;
                 };
                 verify::accumulate_block(
@@ -919,16 +1346,16 @@ impl Plan {
         found
     }
 
-    /// Sub-sample code offset, residual Doppler, code-drift correction to `at`, C/N0.
+    /// Sub-sample code offset, residual Doppler, code-drift correction to the first sample,
+    /// C/N0, for the code at index `code` of [`Plan::codes`].
     fn refine(
         &self,
         samples: &[Complex32],
-        at: SampleIndex,
-        prn: Prn,
+        code: usize,
         peak: &SetPeak,
         verified: Option<Verified>,
         replica: &mut [f32],
-    ) -> AcqResult {
+    ) -> Refined {
         let set = peak.set;
         let (delta_first, peak_power) = refine::triangle_peak(peak.left, peak.value, peak.right);
         // With a verification dwell on the same lag grid (stride 1), both dwells' powers go
@@ -977,7 +1404,7 @@ impl Plan {
             self.fs_hz,
             coarse_hz,
             lag,
-            &self.codes[prn.0 as usize - 1],
+            &self.codes[code],
             replica,
         )
         .unwrap_or(0.0)
@@ -1006,13 +1433,10 @@ impl Plan {
         };
         let metric_corrected = peak_power / peak.noise_mean / (sinc * sinc).max(0.1);
         let cn0_dbhz = 10.0 * ((metric_corrected - 1.0).max(1e-3) / self.coherent_s).log10();
-        AcqResult {
-            prn,
-            at,
+        Refined {
             code_phase_chips,
             code_offset_samples,
             doppler_hz,
-            metric: peak.metric,
             cn0_dbhz,
         }
     }

@@ -45,7 +45,23 @@ fn dot(w: &[Complex32], c: &[f32]) -> Complex32 {
     sum
 }
 
+/// `Σ a[i]·c[i]` with eight independent lanes (vectorisable).
+#[inline(always)]
+fn dot_real(a: &[f32], c: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let ac = a.chunks_exact(8);
+    let cc = c.chunks_exact(8);
+    let (ar, cr) = (ac.remainder(), cc.remainder());
+    for (av, cv) in ac.zip(cc) {
+        for i in 0..8 {
+            acc[i] += av[i] * cv[i];
+        }
+    }
+    acc.iter().sum::<f32>() + ar.iter().zip(cr).map(|(x, y)| x * y).sum::<f32>()
+}
+
 /// Fill `ramp[m] = e^{-j2π f m / fs}` (f64 recursion, renormalised every 1024 samples).
+#[inline]
 pub(super) fn fill_ramp(doppler_hz: f64, fs_hz: f64, ramp: &mut [Complex32]) {
     let step =
         num_complex::Complex64::from_polar(1.0, -2.0 * std::f64::consts::PI * doppler_hz / fs_hz);
@@ -74,20 +90,25 @@ pub(super) fn hypothesis_phasors(step_hz: f64, n: usize, fs_hz: f64) -> [[Comple
 }
 
 /// Add the powers of one block to `power[h][d]` (hypothesis `h`, lag `d·stride − stride`).
-/// `x` and `ramp` hold `replica.len() + 2·stride` samples; `wiped` is scratch of that length.
+/// `x` and `ramp` hold `replica.len() + 2·stride` samples; `wiped` is scratch of twice that
+/// length (the wiped block's real parts, then its imaginary parts, for real dot products).
+#[inline(always)]
 pub(super) fn accumulate_block(
     x: &[Complex32],
     ramp: &[Complex32],
     replica: &[f32],
     stride: usize,
     phasors: &[[Complex32; PARTS]; 4],
-    wiped: &mut [Complex32],
+    wiped: &mut [f32],
     power: &mut [[f32; LAGS]; 4],
 ) {
     let n = replica.len();
-    let wiped = &mut wiped[..n + 2 * stride];
-    for ((w, a), r) in wiped.iter_mut().zip(x).zip(ramp) {
-        *w = a * r;
+    let len = n + 2 * stride;
+    let (re, im) = wiped[..2 * len].split_at_mut(len);
+    for (((wr, wi), a), r) in re.iter_mut().zip(im.iter_mut()).zip(x).zip(ramp) {
+        let w = a * r;
+        *wr = w.re;
+        *wi = w.im;
     }
     let bounds: [usize; PARTS + 1] = std::array::from_fn(|q| q * n / PARTS);
     for d in 0..LAGS {
@@ -95,7 +116,11 @@ pub(super) fn accumulate_block(
         let mut parts = [Complex32::new(0.0, 0.0); PARTS];
         for (q, p) in parts.iter_mut().enumerate() {
             let (a, b) = (bounds[q], bounds[q + 1]);
-            *p = dot(&wiped[off + a..off + b], &replica[a..b]);
+            let c = &replica[a..b];
+            *p = Complex32::new(
+                dot_real(&re[off + a..off + b], c),
+                dot_real(&im[off + a..off + b], c),
+            );
         }
         for (pw, ph) in power.iter_mut().zip(phasors) {
             let y: Complex32 = parts.iter().zip(ph).map(|(p, f)| p * f).sum();
@@ -104,9 +129,211 @@ pub(super) fn accumulate_block(
     }
 }
 
+/// Most taps per side of the cancellation subspace (see [`cancel_known`]).
+pub(super) const MAX_CANCEL_TAPS: usize = 8;
+
+/// Taps per side of the cancellation subspace at `fs_hz`: shifts of whole samples spanning
+/// about half a chip, at least one.
+pub(super) fn cancel_taps(fs_hz: f64) -> usize {
+    ((0.5 * fs_hz / crate::signal::CA_CHIP_RATE_HZ).round() as usize).clamp(1, MAX_CANCEL_TAPS)
+}
+
+/// Remove a known signal from `buf`, which holds samples `lo..lo + buf.len()` of the search
+/// (sample 0 is the search's first sample). Over each code period the samples are projected
+/// onto the replicas `c(n − τ − l)·e^{j2π f n/fs}`, `l = −L..=L` samples
+/// (`L =` [`cancel_taps`]), and the projection is subtracted. The shifted replicas span the
+/// received code up to an error of its code offset within a few tenths of a chip and the
+/// rounding of its chips by the front-end filter, so the whole signal goes, and with it the
+/// cross-correlation it adds to other codes' verification cells. A period holds one data bit
+/// (IS-GPS-200 20.3.2: bit edges fall on code starts). `code_offset_samples` is the
+/// [`super::AcqResult::code_offset_samples`] convention; `chips` and `replica` are scratch of
+/// at least one code period plus `2·MAX_CANCEL_TAPS + 1` samples.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn cancel_known(
+    buf: &mut [Complex32],
+    lo: usize,
+    fs_hz: f64,
+    code: &crate::signal::CaCode,
+    code_offset_samples: f64,
+    doppler_hz: f64,
+    chips: &mut [f32],
+    replica: &mut [Complex32],
+) {
+    use crate::signal::{sample_code_into, CA_CHIP_RATE_HZ, CA_CODE_PERIOD_S, L1_HZ};
+    use num_complex::Complex64;
+    const M: usize = 2 * MAX_CANCEL_TAPS + 1;
+    let taps = cancel_taps(fs_hz);
+    let m = 2 * taps + 1;
+    let scale = 1.0 + doppler_hz / L1_HZ;
+    let period = fs_hz * CA_CODE_PERIOD_S / scale;
+    let rate_hz = CA_CHIP_RATE_HZ * scale;
+    let hi = lo + buf.len();
+    let step = Complex64::from_polar(1.0, 2.0 * std::f64::consts::PI * doppler_hz / fs_hz);
+    let mut rot = Complex64::new(1.0, 0.0);
+    let mut start =
+        code_offset_samples + ((lo as f64 - code_offset_samples) / period).floor() * period;
+    while start < hi as f64 {
+        let end = start + period;
+        let a = (start.ceil().max(lo as f64)) as usize;
+        let b = (end.ceil() as usize).min(hi);
+        start = end;
+        if b <= a {
+            continue;
+        }
+        let len = b - a;
+        // chips[k] is the code at sample a − taps + k; replica `l` (shift l − taps) reads
+        // chips[k + 2·taps − l] at sample a + k.
+        let c = &mut chips[..len + 2 * taps];
+        let phase0 = (a as f64 - taps as f64 - (start - period)) * rate_hz / fs_hz;
+        sample_code_into(code, fs_hz, phase0, rate_hz, c);
+        let carrier = &mut replica[..len];
+        let x = &mut buf[a - lo..b - lo];
+        for (xv, cv) in x.iter_mut().zip(carrier.iter_mut()) {
+            *cv = Complex32::new(rot.re as f32, rot.im as f32);
+            *xv *= cv.conj();
+            rot *= step;
+        }
+        rot /= rot.norm();
+        let shifted = |l: usize| &c[2 * taps - l..2 * taps - l + len];
+        let mut z = [Complex32::new(0.0, 0.0); M];
+        for (l, zl) in z.iter_mut().enumerate().take(m) {
+            *zl = dot(x, shifted(l));
+        }
+        // Gram matrix of the shifted replicas (Toeplitz over a code period).
+        let mut gram = [[0.0f64; M]; M];
+        for d in 0..m {
+            let g: f64 = shifted(0)
+                .iter()
+                .zip(shifted(d))
+                .map(|(p, q)| (p * q) as f64)
+                .sum();
+            for l in 0..m - d {
+                gram[l][l + d] = g;
+                gram[l + d][l] = g;
+            }
+        }
+        let Some(coef) = cholesky_solve(&gram, &z, m) else {
+            continue;
+        };
+        for (k, (xv, cv)) in x.iter_mut().zip(carrier.iter()).enumerate() {
+            let mut u = Complex32::new(0.0, 0.0);
+            for (l, bl) in coef.iter().enumerate().take(m) {
+                u += bl * c[k + 2 * taps - l];
+            }
+            *xv = (*xv - u) * cv;
+        }
+    }
+}
+
+/// Solve `G·x = z` for the symmetric positive-definite leading `m × m` block of `g` and
+/// complex `z` (Cholesky on a fixed-size matrix padded with the identity: no allocation);
+/// `None` if that block is not positive definite.
+fn cholesky_solve<const M: usize>(
+    g: &[[f64; M]; M],
+    z: &[Complex32; M],
+    m: usize,
+) -> Option<[Complex32; M]> {
+    use nalgebra::{SMatrix, SVector};
+    let a = SMatrix::<f64, M, M>::from_fn(|i, j| match (i < m && j < m, i == j) {
+        (true, _) => g[i][j],
+        (false, true) => 1.0,
+        (false, false) => 0.0,
+    });
+    let chol = a.cholesky()?;
+    let re = chol.solve(&SVector::<f64, M>::from_fn(|i, _| z[i].re as f64));
+    let im = chol.solve(&SVector::<f64, M>::from_fn(|i, _| z[i].im as f64));
+    Some(std::array::from_fn(|i| {
+        Complex32::new(re[i] as f32, im[i] as f32)
+    }))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A strong signal plus a weak one of another code, no noise, both band-limited by an
+    /// integrate-and-dump front end: cancelling the strong one with its code offset off by 0.3
+    /// sample and its Doppler by 3 Hz (as a refined acquisition may be) leaves at most 5 % of
+    /// its power (measured 3.4 %; 2.6 % with the exact state: the whole-sample shifts of the
+    /// rectangular replica cannot follow the front end's rounding of chip edges that fall
+    /// between samples), and the weak one untouched (within 1 %). 13 dB of cancellation is
+    /// what matters: a 48 dB-Hz interferer then leaks at most 48 − 13 − 21 = 14 dB-Hz of
+    /// cross-correlation, far below the 35 dB-Hz the verification dwell detects.
+    #[test]
+    fn cancellation_removes_the_known_signal_only() {
+        use crate::signal::{ca_code, sample_code_into, Prn, CA_CHIP_RATE_HZ, L1_HZ};
+        let fs_hz = 4e6;
+        let len = 4000 * 21 + 1234;
+        let lo = 5000;
+        let synth = |prn: u8, amp: f32, fd: f64, off: f64| -> Vec<Complex32> {
+            // Each sample is the mean of the code over its interval (integrate and dump at
+            // 16x, a band-limiting front end), so the signal is smooth between samples.
+            const OVER: usize = 16;
+            let rate = CA_CHIP_RATE_HZ * (1.0 + fd / L1_HZ);
+            let mut fine = vec![0.0f32; len * OVER];
+            let phase0 = (-off - 0.5 + 0.5 / OVER as f64) * rate / fs_hz;
+            sample_code_into(
+                &ca_code(Prn(prn)),
+                fs_hz * OVER as f64,
+                phase0,
+                rate,
+                &mut fine,
+            );
+            let c: Vec<f32> = fine
+                .chunks_exact(OVER)
+                .map(|w| w.iter().sum::<f32>() / OVER as f32)
+                .collect();
+            c.iter()
+                .enumerate()
+                .map(|(n, &v)| {
+                    // A data bit flip at the code start nearest sample 40 000.
+                    let bit = if (n as f64) < off + 10.0 * 4000.0 / (1.0 + fd / L1_HZ) {
+                        1.0
+                    } else {
+                        -1.0
+                    };
+                    let ph = 2.0 * std::f64::consts::PI * fd * n as f64 / fs_hz + 0.7;
+                    Complex32::from_polar(amp * v * bit, ph as f32)
+                })
+                .collect()
+        };
+        let strong = synth(7, 1.0, 2345.0, 1234.4);
+        let weak = synth(19, 0.1, -1500.0, 321.0);
+        let mut buf: Vec<Complex32> = strong
+            .iter()
+            .zip(&weak)
+            .skip(lo)
+            .map(|(a, b)| a + b)
+            .collect();
+        let mut chips = vec![0.0f32; 4100 + 2 * MAX_CANCEL_TAPS];
+        let mut replica = vec![Complex32::new(0.0, 0.0); 4100 + 2 * MAX_CANCEL_TAPS];
+        let code = ca_code(Prn(7));
+        cancel_known(
+            &mut buf,
+            lo,
+            fs_hz,
+            &code,
+            1234.1,
+            2348.0,
+            &mut chips,
+            &mut replica,
+        );
+        let residual: f64 = buf
+            .iter()
+            .zip(weak.iter().skip(lo))
+            .map(|(x, w)| (x - w).norm_sqr() as f64)
+            .sum::<f64>()
+            / buf.len() as f64;
+        assert!(residual < 0.05, "residual strong power {residual}");
+        let weak_after: Complex32 = buf
+            .iter()
+            .zip(weak.iter().skip(lo))
+            .map(|(x, w)| x * w.conj())
+            .sum();
+        let weak_power: f32 = weak.iter().skip(lo).map(|w| w.norm_sqr()).sum();
+        let ratio = weak_after.norm() / weak_power;
+        assert!((ratio - 1.0).abs() < 0.01, "weak signal kept {ratio}");
+    }
 
     #[test]
     fn dot_matches_scalar_sum() {
@@ -129,7 +356,7 @@ mod tests {
         let replica = vec![1.0f32; n];
         let mut ramp = vec![Complex32::new(0.0, 0.0); n];
         fill_ramp(1000.0, fs_hz, &mut ramp);
-        let mut wiped = vec![Complex32::new(0.0, 0.0); n];
+        let mut wiped = vec![0.0f32; 2 * n];
         for (h, &off) in HYPOTHESES.iter().enumerate() {
             let f = 1000.0 + off * step_hz;
             let x: Vec<Complex32> = (0..n)

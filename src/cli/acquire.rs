@@ -5,12 +5,16 @@
 //! ([`AcqConfig`]: `--doppler-max --doppler-step --coherent-ms --noncoherent --pfa
 //! --alternate-blocks --verify-blocks --verify-candidates`). The search reads
 //! [`Acquirer::samples_needed`] samples from the start of the source window (sample index 0,
-//! after the skip).
+//! after the skip). By default the detector is the multiple dwell (20 verification blocks);
+//! a file too short for it is searched with a single dwell, with a note on stderr.
 //!
 //! Outputs: a table on stderr (PRN, Doppler, code phase, code offset, metric, C/N0, then the
 //! PRNs not found with their best metric); with `--json` one document on stdout:
 //! `{"elapsed_s", "satellites": [{"prn", "doppler_hz", "code_phase_chips",
-//! "code_offset_samples", "metric", "cn0_dbhz"}], "not_found": [{"prn", "metric"}]}`, where
+//! "code_offset_samples", "metric", "cn0_dbhz"}], "not_found": [{"prn", "metric"}],
+//! "verify_blocks", "cancelled": [{"signal", "doppler_hz", "code_offset_samples",
+//! "cn0_dbhz"}]}` (`cancelled`: the strong GPS, SBAS and QZSS signals taken out of the
+//! verification dwell), where
 //! `elapsed_s` is the wall time of the search itself (plans and code spectra built beforehand,
 //! file reading excluded); with `--plot DIR`, one delay-Doppler surface PNG per detected PRN
 //! (`DIR/acq_Gnn.png`, metric = power over the noise mean). Exit code 1 when nothing is found.
@@ -103,10 +107,11 @@ pub struct AcquireArgs {
     /// time at most 10 ms; reads 20*K ms)
     #[arg(long = "alternate-blocks")]
     pub alternate_blocks: bool,
-    /// Blocks of a verification dwell on fresh samples after the first dwell (multiple-dwell
-    /// detector; 0: single dwell, threshold on the first dwell)
-    #[arg(long = "verify-blocks", value_name = "N", default_value_t = 0)]
-    pub verify_blocks: u32,
+    /// Blocks of the verification dwell on fresh samples after the first dwell (multiple-dwell
+    /// detector; 0: single dwell, threshold on the first dwell) [default: 20, or 0 with a note
+    /// when the file is too short for it]
+    #[arg(long = "verify-blocks", value_name = "N")]
+    pub verify_blocks: Option<u32>,
     /// First-dwell candidates per PRN taken to the verification dwell (1-64)
     #[arg(long = "verify-candidates", value_name = "M", default_value_t = 8)]
     pub verify_candidates: u32,
@@ -168,6 +173,19 @@ pub struct NotFoundJson {
     pub metric: f64,
 }
 
+/// A signal the verification dwell cancelled, in the JSON report.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CancelledJson {
+    /// RINEX 3 name: `G05`, or `J02` for QZSS PRN 194.
+    pub signal: String,
+    /// Doppler, Hz.
+    pub doppler_hz: f64,
+    /// Samples from the first sample to the next code start.
+    pub code_offset_samples: f64,
+    /// C/N0 from its first dwell, dB-Hz.
+    pub cn0_dbhz: f64,
+}
+
 /// The JSON document of `gnssrx acquire --json`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AcquireReport {
@@ -177,6 +195,11 @@ pub struct AcquireReport {
     pub satellites: Vec<SatelliteJson>,
     /// PRNs searched but not found, by PRN.
     pub not_found: Vec<NotFoundJson>,
+    /// Blocks of the verification dwell used (0: single dwell).
+    pub verify_blocks: u32,
+    /// Strong signals cancelled from the verification dwell (multiple dwell only): the strong
+    /// GPS detections and QZSS L1 C/A signals.
+    pub cancelled: Vec<CancelledJson>,
 }
 
 /// Run `gnssrx acquire`.
@@ -198,12 +221,28 @@ pub fn run(args: AcquireArgs) -> Result<Outcome, CliError> {
         } else {
             BitTransitionMode::Contiguous
         },
-        verify_noncoherent: args.verify_blocks,
+        verify_noncoherent: args
+            .verify_blocks
+            .unwrap_or(AcqConfig::default().verify_noncoherent),
         verify_candidates: args.verify_candidates,
     };
     let mut acq = Acquirer::new(src.fs_hz(), &cfg).map_err(acq_err)?;
+    let available = src.len_samples().min(usize::MAX as u64) as usize;
+    if args.verify_blocks.is_none() && available < acq.samples_needed() {
+        let single = AcqConfig {
+            verify_noncoherent: 0,
+            ..cfg.clone()
+        };
+        let fallback = Acquirer::new(src.fs_hz(), &single).map_err(acq_err)?;
+        eprintln!(
+            "note: {path_str} holds {available} samples, the {}-block verification dwell needs              {}: single dwell (--verify-blocks 0)",
+            cfg.verify_noncoherent,
+            acq.samples_needed()
+        );
+        acq = fallback;
+    }
     let mut samples = vec![Complex32::new(0.0, 0.0); acq.samples_needed()];
-    let got = src.read_at(SampleIndex(0), &mut samples);
+    let got = src.try_read_at(SampleIndex(0), &mut samples)?;
     samples.truncate(got);
 
     let start = Instant::now();
@@ -212,7 +251,7 @@ pub fn run(args: AcquireArgs) -> Result<Outcome, CliError> {
         .map_err(acq_err)?;
     let elapsed_s = start.elapsed().as_secs_f64();
 
-    let report = report(elapsed_s, &outcomes);
+    let report = report(elapsed_s, &acq, &outcomes);
     print_table(&path_str, src.fs_hz(), &acq, &report);
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir).map_err(|source| AcquireError::PlotDir {
@@ -244,7 +283,7 @@ pub fn run(args: AcquireArgs) -> Result<Outcome, CliError> {
 }
 
 /// The JSON report of a search.
-fn report(elapsed_s: f64, outcomes: &[AcqOutcome]) -> AcquireReport {
+fn report(elapsed_s: f64, acq: &Acquirer, outcomes: &[AcqOutcome]) -> AcquireReport {
     let mut satellites = Vec::new();
     let mut not_found = Vec::new();
     for o in outcomes {
@@ -267,14 +306,29 @@ fn report(elapsed_s: f64, outcomes: &[AcqOutcome]) -> AcquireReport {
         elapsed_s,
         satellites,
         not_found,
+        verify_blocks: acq.config().verify_noncoherent,
+        cancelled: acq
+            .cancelled()
+            .iter()
+            .map(|c| CancelledJson {
+                signal: c.signal.to_string(),
+                doppler_hz: c.doppler_hz,
+                code_offset_samples: c.code_offset_samples,
+                cn0_dbhz: c.cn0_dbhz,
+            })
+            .collect(),
     }
 }
 
 fn print_table(path: &str, fs_hz: f64, acq: &Acquirer, report: &AcquireReport) {
     let cfg = acq.config();
+    let dwell = match cfg.verify_noncoherent {
+        0 => "single dwell".to_string(),
+        k => format!("verified over {k} blocks"),
+    };
     eprintln!(
-        "{path}: fs {:.6} MHz, {} ms coherent x {}, Doppler ±{} Hz step {:.1} Hz, Pfa {:e}; \
-         search {:.3} s",
+        "{path}: fs {:.6} MHz, {} ms coherent x {} ({dwell}), Doppler ±{} Hz step {:.1} Hz, \
+         Pfa {:e}; search {:.3} s",
         fs_hz / 1e6,
         cfg.coherent_ms,
         cfg.noncoherent,
@@ -297,6 +351,19 @@ fn print_table(path: &str, fs_hz: f64, acq: &Acquirer, report: &AcquireReport) {
             .map(|n| format!("G{:02} {:.2}", n.prn, n.metric))
             .collect();
         eprintln!("not found (best metric): {}", list.join(", "));
+    }
+    if !report.cancelled.is_empty() {
+        let list: Vec<String> = report
+            .cancelled
+            .iter()
+            .map(|c| {
+                format!(
+                    "{} {:+.0} Hz {:.1} dB-Hz",
+                    c.signal, c.doppler_hz, c.cn0_dbhz
+                )
+            })
+            .collect();
+        eprintln!("cancelled from the verification dwell: {}", list.join(", "));
     }
     eprintln!(
         "{} of {} PRNs found",

@@ -1,8 +1,12 @@
-//! GPS C/A Gold codes (IS-GPS-200 section 3.2.1.3, Table 3-Ia) and sampled replicas.
+//! GPS C/A Gold codes (IS-GPS-200 section 3.2.1.3, Table 3-Ia) and sampled replicas; the SBAS
+//! and QZSS codes of the same family, which the acquisition cancels as interferers.
 //!
-//! Inputs: a PRN 1-32. Outputs: the 1023-chip code as +1/-1 (logic 0 -> +1, logic 1 -> -1,
-//! the usual correlation convention) and replicas sampled at any rate and fractional code phase.
-//! Units: chips, Hz. Reference: IS-GPS-200 Table 3-Ia (G2 tap selection and first 10 chips).
+//! Inputs: a PRN 1-32 (GPS), 120-158 (SBAS), 183-191 (QZSS L1S) or 193-202 (QZSS L1 C/A).
+//! Outputs: the 1023-chip code as +1/-1 (logic 0
+//! -> +1, logic 1 -> -1, the usual correlation convention) and replicas sampled at any rate and
+//! fractional code phase. Units: chips, Hz. References: IS-GPS-200 Table 3-Ia (G2 tap
+//! selection, G2 delay and first 10 chips); RTCA DO-229 Appendix A (SBAS G2 delays);
+//! IS-QZSS-PNT Table 3.2.2-2 (QZSS G2 delays).
 
 use super::{CA_CHIP_RATE_HZ, CA_CODE_LENGTH};
 
@@ -92,6 +96,63 @@ pub fn ca_code(prn: Prn) -> CaCode {
     code
 }
 
+/// One period of a 10-stage LFSR (stages 1..10 at indices 0..9, all ones at the start; the
+/// output is stage 10; `taps` are the stages XORed into stage 1).
+fn lfsr_sequence(taps: &[usize]) -> [u8; CA_CODE_LENGTH] {
+    let mut reg = [1u8; 10];
+    let mut out = [0u8; CA_CODE_LENGTH];
+    for o in out.iter_mut() {
+        *o = reg[9];
+        let feedback = taps.iter().fold(0u8, |a, &t| a ^ reg[t - 1]);
+        reg.rotate_right(1);
+        reg[0] = feedback;
+    }
+    out
+}
+
+/// The L1 C/A-family Gold code whose G2 sequence is delayed by `delay_chips` (IS-GPS-200 Table
+/// 3-Ia "code delay"): chip `i` is `G1(i) ⊕ G2(i − delay)`, as +1/-1.
+pub fn gold_code_g2_delay(delay_chips: usize) -> CaCode {
+    let g1 = lfsr_sequence(&[3, 10]);
+    let g2 = lfsr_sequence(&[2, 3, 6, 8, 9, 10]);
+    let d = delay_chips % CA_CODE_LENGTH;
+    std::array::from_fn(|i| {
+        let bit = g1[i] ^ g2[(i + CA_CODE_LENGTH - d) % CA_CODE_LENGTH];
+        if bit == 0 {
+            1
+        } else {
+            -1
+        }
+    })
+}
+
+/// The other transmitted L1 C/A-family ranging codes: SBAS PRN 120-158 (RTCA DO-229 Appendix
+/// A), QZSS L1S PRN 183-191 and QZSS L1 C/A PRN 193-202 (IS-QZSS-PNT Table 3.2.2-2).
+pub const OTHER_L1CA_PRNS: [std::ops::RangeInclusive<u8>; 3] = [120..=158, 183..=191, 193..=202];
+
+/// G2 delays of PRN 120-158, chips.
+const SBAS_G2_DELAY_CHIPS: [usize; 39] = [
+    145, 175, 52, 21, 237, 235, 886, 657, 634, 762, 355, 1012, 176, 603, 130, 359, 595, 68, 386,
+    797, 456, 499, 883, 307, 127, 211, 121, 118, 163, 628, 853, 484, 289, 811, 202, 1021, 463, 568,
+    904,
+];
+/// G2 delays of PRN 183-191, chips.
+const QZSS_L1S_G2_DELAY_CHIPS: [usize; 9] = [144, 476, 193, 109, 445, 291, 87, 399, 292];
+/// G2 delays of PRN 193-202, chips.
+const QZSS_G2_DELAY_CHIPS: [usize; 10] = [339, 208, 711, 189, 263, 537, 663, 942, 173, 900];
+
+/// The code of an SBAS (120-158), QZSS L1S (183-191) or QZSS L1 C/A (193-202) PRN, if it is
+/// one of those.
+pub fn other_l1ca_code(prn: u8) -> Option<CaCode> {
+    let delay = match prn {
+        120..=158 => SBAS_G2_DELAY_CHIPS[(prn - 120) as usize],
+        183..=191 => QZSS_L1S_G2_DELAY_CHIPS[(prn - 183) as usize],
+        193..=202 => QZSS_G2_DELAY_CHIPS[(prn - 193) as usize],
+        _ => return None,
+    };
+    Some(gold_code_g2_delay(delay))
+}
+
 /// Fill `out` with the code of `prn` sampled at `fs_hz`, the first sample at code phase
 /// `code_phase_chips` (fractional, any value: taken modulo 1023), advancing at `code_rate_hz`
 /// chips per second. Each sample takes the chip it falls in (rectangular chips).
@@ -152,6 +213,39 @@ mod tests {
                 v = (v << 1) | u16::from(c < 0);
             }
             assert_eq!(v, FIRST_10_OCTAL[prn.0 as usize - 1], "{prn}: {v:o}");
+        }
+    }
+
+    /// G2 delays of PRN 1-32, IS-GPS-200 Table 3-Ia: the delay form of the generator gives
+    /// the same codes as the tap form, which checks the generator the QZSS codes use.
+    #[test]
+    fn g2_delay_form_matches_taps() {
+        const GPS_G2_DELAY_CHIPS: [usize; 32] = [
+            5, 6, 7, 8, 17, 18, 139, 140, 141, 251, 252, 254, 255, 256, 257, 258, 469, 470, 471,
+            472, 473, 474, 509, 512, 513, 514, 515, 516, 859, 860, 861, 862,
+        ];
+        for prn in Prn::all() {
+            let delay = GPS_G2_DELAY_CHIPS[prn.0 as usize - 1];
+            assert_eq!(gold_code_g2_delay(delay), ca_code(prn), "{prn}");
+        }
+    }
+
+    /// SBAS and QZSS codes are balanced Gold codes of the family: their cross-correlation with
+    /// every GPS code stays within the three-valued bound (65/1023).
+    #[test]
+    fn other_codes_are_family_members() {
+        for prn in [0, 119, 159, 182, 192, 203] {
+            assert!(other_l1ca_code(prn).is_none(), "{prn}");
+        }
+        let gps: Vec<CaCode> = Prn::all().map(ca_code).collect();
+        for prn in OTHER_L1CA_PRNS.into_iter().flatten() {
+            let q = other_l1ca_code(prn).expect("SBAS/QZSS PRN");
+            assert_eq!(correlate(&q, &q, 0), 1023);
+            for g in &gps {
+                for shift in (0..CA_CODE_LENGTH).step_by(7) {
+                    assert!(correlate(&q, g, shift).abs() <= 65, "{prn} shift {shift}");
+                }
+            }
         }
     }
 

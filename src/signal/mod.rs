@@ -6,7 +6,10 @@
 
 pub mod ca_code;
 
-pub use ca_code::{ca_code, sample_code_into, sampled_code, CaCode, Prn};
+pub use ca_code::{
+    ca_code, gold_code_g2_delay, other_l1ca_code, sample_code_into, sampled_code, CaCode, Prn,
+    OTHER_L1CA_PRNS,
+};
 
 /// L1 carrier frequency, Hz (IS-GPS-200 3.3.1.1: 154 x 10.23 MHz).
 pub const L1_HZ: f64 = 1_575_420_000.0;
