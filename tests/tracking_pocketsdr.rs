@@ -21,8 +21,11 @@ const POCKETSDR: [(u8, f64, f64); 5] = [
 ];
 /// Allowed Doppler difference from PocketSDR's acquisition estimate (10 ms search), Hz.
 const MAX_DOPPLER_DIFF_HZ: f64 = 100.0;
-/// Channels that must be phase-locked by the end of the 0.5 s file (pull-in takes 0.2-0.5 s).
-const MIN_PHASE_LOCKED: usize = 3;
+/// Channels that must be phase-locked by the end of the 0.5 s file (pull-in takes 0.2-0.5 s;
+/// measured 5 of 5 since the wide pull-in FLL reads suspected data flips with the Costas
+/// discriminator, 1 of 5 before with the multiple-dwell handover, whose 2 Hz Doppler error the
+/// flips pushed 20 Hz off).
+const MIN_PHASE_LOCKED: usize = 4;
 /// Allowed C/N0 difference from PocketSDR, dB.
 const MAX_CN0_DIFF_DB: f64 = 3.0;
 
@@ -39,7 +42,14 @@ fn pocketsdr_4mhz_channels_lock() {
     cfg.q_negate = true;
     let mut src = SampleSource::open(&cfg).unwrap();
     let fs = src.fs_hz();
-    let mut acq = Acquirer::new(fs, &AcqConfig::default()).unwrap();
+    let mut acq = Acquirer::new(
+        fs,
+        &AcqConfig {
+            verify_noncoherent: 0,
+            ..AcqConfig::default()
+        },
+    )
+    .unwrap();
     let mut head = vec![num_complex::Complex32::new(0.0, 0.0); acq.samples_needed()];
     let n = src.read_at(SampleIndex(0), &mut head);
     head.truncate(n);

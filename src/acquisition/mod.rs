@@ -19,7 +19,9 @@
 //! code spectra of PRN 1-32, work buffers), then: [`Acquirer::cold`] at start (all PRNs, full
 //! grid); [`Acquirer::search`] with [`SearchRequest::narrow`] to re-acquire a lost satellite
 //! around its predicted state ([`AcqResult::code_offset_at`] moves a code offset to a later
-//! sample); [`Acquirer::search_missing`] every few seconds for the PRNs not yet tracked. Each
+//! sample); [`Acquirer::search_missing`] every few seconds for the PRNs not yet tracked, or
+//! [`Acquirer::search_with_known`] with the tracked satellites' states, which the multiple
+//! dwell cancels from its verification samples. Each
 //! call reads [`Acquirer::samples_needed`] samples; nothing is allocated per block.
 //!
 //! # Method
@@ -62,18 +64,18 @@
 //! from it is taken for a cross-correlation image and reported as not found (this matters for
 //! strong simulated or noise-free signals only).
 //!
-//! # Multiple dwell (verification)
+//! # Multiple dwell (verification, the default)
 //!
-//! With [`AcqConfig::verify_noncoherent`] `= K₂ > 0` the search is a two-dwell detector
-//! (Kaplan & Hegarty 2nd ed. 5.3, multiple-dwell search): the first dwell (the surface above)
-//! has no threshold; its [`AcqConfig::verify_candidates`] `= M` strongest distinct peaks (two
-//! per Doppler row, peaks within one row and the exclusion band merged) go, strongest first,
-//! to a verification dwell of `K₂` blocks on fresh samples that follow the first dwell. Each
-//! candidate is tested on 3 lags (about a quarter chip apart) × 4 Doppler offsets
-//! (±¼ and ±¾ of the grid step from its row) in the time domain; the noise floor is the
-//! candidate row's first-dwell floor times `K₂/K` times the ratio of the mean sample powers of
-//! the two dwells. Because the verification samples are independent of the first dwell, the
-//! false-alarm probability conditional on any candidate set is at most
+//! With [`AcqConfig::verify_noncoherent`] `= K₂ > 0` (default 20) the search is a two-dwell
+//! detector (Kaplan & Hegarty 2nd ed. 5.3, multiple-dwell search): the first dwell (the
+//! surface above) has no threshold; its [`AcqConfig::verify_candidates`] `= M` strongest
+//! distinct peaks (two per Doppler row, peaks within one row and the exclusion band merged)
+//! go, strongest first, to a verification dwell of `K₂` blocks on fresh samples that follow
+//! the first dwell. Each candidate is tested on 3 lags (about a quarter chip apart) × 4
+//! Doppler offsets (±¼ and ±¾ of the grid step from its row) in the time domain; the noise
+//! floor is the candidate row's first-dwell floor times `K₂/K` times the ratio of the mean
+//! sample powers of the two dwells. Because the verification samples are independent of the
+//! first dwell, the false-alarm probability conditional on any candidate set is at most
 //! `n₂·P(cell > t₂)` with `n₂ = 12·(number of candidates)`, so `t₂ = Q⁻¹(K₂', Pfa/n₂)/K₂'`
 //! (`K₂' = K₂·K_eff/K`) honours the configured Pfa. The first candidate that passes is
 //! refined with both dwells (code: the summed powers, noise floor removed; Doppler: from the
@@ -81,16 +83,35 @@
 //!
 //! On Gaussian noise this detects 35 dB-Hz with 1 ms × 10 (+ 20 ms verification) in 45 of 50
 //! trials where the single dwell detects 11 (the ideal single dwell at that threshold: 62 %),
-//! at a false-alarm rate of 0.049 for Pfa 0.05. It is not the default because on real data
-//! the verification does not honour Pfa: first-dwell peaks that are not noise persist into
-//! the fresh samples (plausibly the strong satellites' cross-correlations, up to about -21 dB,
-//! which the Gaussian model of the verification threshold ignores). On the PocketSDR 4 MHz
-//! recording, searches starting at 100, 200, 300 and 400 ms report, besides the six known
-//! PRNs and G04 and G25 (the same Doppler and code phase in all four: weak satellites), six
-//! detections that do not repeat (G06 three times at different Dopplers, G07, G28 twice):
-//! about 0.06 per absent-PRN search at Pfa 1e-3; the search at 0 ms verifies twelve PRNs that
-//! later windows do not confirm. The single dwell with its tail-fitted `K_eff` passes the
-//! recordings' consistency checks.
+//! at a false-alarm rate of 0.049 for Pfa 0.05.
+//!
+//! ## Cancelling strong L1 C/A-family signals
+//!
+//! Real signals are not Gaussian noise to each other: a strong signal of any code of the C/A
+//! family (GPS, SBAS, QZSS L1 C/A and L1S: all `G1 ⊕ G2(delay)` Gold codes) cross-correlates
+//! with every other code at up to about -21 dB, a deterministic pattern that repeats on the
+//! fresh samples, so a verification dwell confirms it. On the PocketSDR 4 MHz recording
+//! (Japan) a scan of all 1023 G2 delays shows QZSS PRN 184 (L1S, 48 dB-Hz), 194, 185, 189 and
+//! SBAS PRN 143, 130, 140 besides the GPS satellites; with the verification alone, 30 of about
+//! 1000 searches of absent PRNs over 46 windows of that file reported such images (Pfa 1e-3).
+//! So before the verification dwell, its samples are cleaned: every signal known to be
+//! strong is projected out, per code period, onto `2L+1` whole-sample shifts of its replica
+//! (`L` ≈ half a chip; [`Acquirer::cancelled`] lists them). Strong means a first dwell that
+//! passes the CFAR threshold for Pfa 1e-6; the candidates are
+//! - the GPS PRNs of this search (strong ones are verified on the raw samples first),
+//! - the signals the caller tracks ([`Acquirer::search_with_known`]; the receiver passes its
+//!   locked channels),
+//! - the SBAS PRN 120-158, QZSS L1S PRN 183-191 and QZSS L1 C/A PRN 193-202 codes, searched
+//!   on whole-bin Doppler rows with 5 blocks (coherent times up to 2 ms) when the last such
+//!   search is more than 10 s of samples old, and predicted with their Doppler in between.
+//!
+//! The projection removes 13-16 dB of a signal whose code offset is within a few tenths of a
+//! sample (what whole-sample shifts cannot represent is the front end's rounding of chip
+//! edges between samples), which puts a 48 dB-Hz signal's cross-correlation near 14 dB-Hz,
+//! far below what the verification detects. With it, the same 46 windows give no detection
+//! that the halves check does not confirm as a satellite (G03 at 32 dB-Hz and G27 at 29 dB-Hz
+//! among them). Cost (criterion, 4 MHz, 32 PRNs, 1 ms × 10 + 20): 64 ms for a first search,
+//! 51 ms for a later one, against 36 ms for the single dwell.
 //!
 //! # Refinement
 //!
@@ -141,7 +162,7 @@ pub enum BitTransitionMode {
 
 /// Acquisition tunables. Defaults: 1 ms coherent, 10 blocks non-coherent, ±5 kHz, step
 /// `1/(2T)` (500 Hz at 1 ms: worst-case loss `sinc²(1/4)` = 0.91 dB), Pfa 1e-3 per PRN search,
-/// contiguous blocks, single dwell (no verification; 8 candidates when it is enabled).
+/// contiguous blocks, multiple dwell (8 candidates verified over 20 blocks).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AcqConfig {
     /// Coherent integration time in ms (whole C/A code periods), 1..=20. Default 1.
@@ -159,9 +180,9 @@ pub struct AcqConfig {
     /// Data-bit transition handling. Default [`BitTransitionMode::Contiguous`].
     pub bit_mode: BitTransitionMode,
     /// Blocks of the verification dwell (multiple-dwell detector, see the module doc), 0..=1000;
-    /// 0 (default) is a single-dwell search with the CFAR threshold on the first dwell; 20
-    /// detects 35 dB-Hz at 1 ms x 10 on Gaussian noise (see the module doc for why it is not
-    /// the default).
+    /// 0 is a single-dwell search with the CFAR threshold on the first dwell. Default 20
+    /// (detects 35 dB-Hz at 1 ms x 10 in 90 % of trials; the search reads `K + 20` ms plus a
+    /// code period).
     pub verify_noncoherent: u32,
     /// First-dwell candidates (distinct peaks, strongest first) taken to the verification
     /// dwell, 1..=64. Default 8.

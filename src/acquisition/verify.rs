@@ -1,5 +1,6 @@
 //! Verification dwell of the multiple-dwell detector: the non-coherent power of a few cells
-//! around a first-dwell candidate, on fresh samples, in the time domain.
+//! around a first-dwell candidate, on fresh samples, in the time domain; and the cancellation
+//! of known strong signals from those samples ([`cancel_known`]).
 //!
 //! Inputs: one block of complex baseband samples starting `lag_stride` samples before a
 //! candidate code start (length `N + 2·lag_stride`), the carrier wipe-off ramp of the
@@ -8,9 +9,13 @@
 //! `−lag_stride, 0, +lag_stride` over each of [`PARTS`] equal parts of the block, and from them
 //! the correlations at [`HYPOTHESES`] Doppler offsets around the row (a piecewise-constant
 //! phase correction per part). Units: samples; Doppler offsets in units of the grid step.
+//! Cancellation: a known signal's code, code offset (samples) and Doppler (Hz) in, the
+//! samples with its projection removed out.
 //!
 //! References: Kaplan & Hegarty, *Understanding GPS* (2nd ed.) 5.3 (verification / multiple
-//! dwell search); IS-GPS-200 3.2.1.3 (C/A code).
+//! dwell search); IS-GPS-200 3.2.1.3 (C/A code), 20.3.2 (data bits on code starts); Madhani
+//! et al., "Application of successive interference cancellation to the GPS pseudolite
+//! near-far problem", IEEE Trans. AES 39 (2003) (cancellation of strong C/A signals).
 
 use num_complex::Complex32;
 
@@ -141,10 +146,11 @@ pub(super) fn cancel_taps(fs_hz: f64) -> usize {
 /// Remove a known signal from `buf`, which holds samples `lo..lo + buf.len()` of the search
 /// (sample 0 is the search's first sample). Over each code period the samples are projected
 /// onto the replicas `c(n − τ − l)·e^{j2π f n/fs}`, `l = −L..=L` samples
-/// (`L =` [`cancel_taps`]), and the projection is subtracted. The shifted replicas span the
-/// received code up to an error of its code offset within a few tenths of a chip and the
-/// rounding of its chips by the front-end filter, so the whole signal goes, and with it the
-/// cross-correlation it adds to other codes' verification cells. A period holds one data bit
+/// (`L =` [`cancel_taps`]), and the projection is subtracted. The shifted replicas follow a
+/// code offset error of a few tenths of a chip and part of the front end's rounding of the
+/// chips, so 13-16 dB of the signal goes (what remains are chip edges between samples that
+/// whole-sample shifts cannot represent), and with it the cross-correlation it adds to other
+/// codes' verification cells. A period holds one data bit
 /// (IS-GPS-200 20.3.2: bit edges fall on code starts). `code_offset_samples` is the
 /// [`super::AcqResult::code_offset_samples`] convention; `chips` and `replica` are scratch of
 /// at least one code period plus `2·MAX_CANCEL_TAPS + 1` samples.

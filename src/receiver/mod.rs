@@ -23,10 +23,11 @@
 //! Channel management: a channel that loses lock re-acquires in a narrow window by itself
 //! (tracking's local search, for up to `max_attempts x interval_ms` of the tracking
 //! re-acquisition settings, 30 s by default) and then goes idle. Every `search_interval_ms`
-//! the receiver runs a cold search ([`Acquirer::search`]) on the next samples for up to
-//! `search_batch` of the PRNs that have no active channel, taken in turn, when a channel slot
-//! is free (fewer than `max_channels` active, idle slots are reused); the strongest detections start new channels at the searched
-//! sample. Searches happen at fixed sample positions, so a run is deterministic whatever the
+//! the receiver runs a cold search ([`Acquirer::search_with_known`]) on the next samples for
+//! up to `search_batch` of the PRNs that have no active channel, taken in turn, when a channel
+//! slot is free (fewer than `max_channels` active, idle slots are reused); the locked
+//! channels' signals are cancelled from its verification dwell, and the strongest detections
+//! start new channels at the searched sample. Searches happen at fixed sample positions, so a run is deterministic whatever the
 //! thread count. A channel started this way gives observations only from its first TOW anchor
 //! (its slot's old anchor is not valid for the new code-period count), and its first
 //! observation carries the loss-of-lock flag.
@@ -40,7 +41,9 @@
 //! the first fix then comes about 1.2 s after the first complete subframe start, 1.3-7.3 s
 //! into the file. The week comes from the assisting ephemeris of that satellite.
 
-use crate::acquisition::{AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer};
+use crate::acquisition::{
+    AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer, KnownSignal, SearchRequest,
+};
 use crate::dsp::SampleBlock;
 use crate::io::rinex::nav::NavFile;
 use crate::io::{IoError, SampleSource};
@@ -568,6 +571,35 @@ pub fn run(
     Ok(report)
 }
 
+/// A locked channel's signal at sample `at`, for the acquisition to cancel: the code offset
+/// (samples from `at` to the next code start, [`AcqResult::code_offset_samples`] convention)
+/// from the code NCO's phase and the commanded code rate, and the commanded carrier frequency
+/// as the Doppler.
+fn known_signal(ch: &TrackingChannel, at: SampleIndex) -> Option<KnownSignal> {
+    if !matches!(ch.state(), ChannelState::Tracking | ChannelState::BitSynced) {
+        return None;
+    }
+    nco_signal(ch, at)
+}
+
+/// The signal a channel's NCOs replicate, at sample `at` (see [`known_signal`]).
+fn nco_signal(ch: &TrackingChannel, at: SampleIndex) -> Option<KnownSignal> {
+    let corr = ch.correlator();
+    let fs_hz = corr.fs_hz();
+    let nco = ch.nco();
+    if nco.code_rate_hz.is_nan() || nco.code_rate_hz <= 0.0 {
+        return None;
+    }
+    let len = crate::signal::CA_CODE_LENGTH as f64;
+    let phase_at =
+        corr.code().phase_chips() + (at - corr.next_sample()) as f64 * nco.code_rate_hz / fs_hz;
+    Some(KnownSignal {
+        prn: ch.prn(),
+        code_offset_samples: (len - phase_at).rem_euclid(len) * fs_hz / nco.code_rate_hz,
+        doppler_hz: nco.carrier_freq_hz,
+    })
+}
+
 /// Whether a channel still holds (or is re-acquiring) its satellite.
 fn is_active(ch: &TrackingChannel) -> bool {
     ch.state() != ChannelState::Idle
@@ -611,8 +643,18 @@ fn periodic_search(
     if src.try_read_at(at, head)? < head.len() {
         return Ok(Vec::new());
     }
+    // The tracked satellites' signals are cancelled from the verification dwell, so that their
+    // cross-correlations cannot pass for the PRNs searched.
+    let known: Vec<KnownSignal> = slots
+        .iter()
+        .filter_map(|s| known_signal(&s.channel, at))
+        .collect();
+    let reqs: Vec<SearchRequest> = prns
+        .iter()
+        .map(|&p| SearchRequest::cold(p, cfg.acquisition.doppler_max_hz))
+        .collect();
     let mut found: Vec<AcqResult> = acq
-        .cold(head, at, &prns)?
+        .search_with_known(head, at, &reqs, &known)?
         .iter()
         .filter_map(|o| o.found())
         .copied()
@@ -854,6 +896,52 @@ impl State<'_> {
                 self.fixes_smoothed += 1;
                 self.sink.solution(SolutionKind::Smoothed, &sol, &smoothed);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A channel started from an acquisition result replicates, at the result's sample, the
+    /// code offset of that result (the convention the acquisition cancels known signals in),
+    /// and one code period later the same offset minus the period.
+    #[test]
+    fn nco_signal_follows_the_acquisition_convention() {
+        let fs_hz = 4e6;
+        let a = AcqResult {
+            prn: Prn(9),
+            at: SampleIndex(123_456),
+            code_phase_chips: 0.0,
+            code_offset_samples: 1234.56,
+            doppler_hz: 2345.0,
+            metric: 10.0,
+            cn0_dbhz: 45.0,
+        };
+        let a = AcqResult {
+            code_phase_chips: (1023.0 - a.code_offset_samples * 1.023e6 / fs_hz).rem_euclid(1023.0),
+            ..a
+        };
+        let init = ChannelInit {
+            prn: a.prn,
+            at: a.at,
+            code_phase_chips: a.code_phase_chips,
+            doppler_hz: a.doppler_hz,
+        };
+        let ch = TrackingChannel::new(&ChannelConfig::new(fs_hz), &init).unwrap();
+        for later in [0u64, 4000, 40_001] {
+            let at = SampleIndex(a.at.0 + later);
+            let k = nco_signal(&ch, at).expect("code rate above zero");
+            let want = a.code_offset_at(at, fs_hz);
+            let period = fs_hz * 1e-3 / (1.0 + a.doppler_hz / crate::signal::L1_HZ);
+            let d = (k.code_offset_samples - want).rem_euclid(period);
+            assert!(
+                d.min(period - d) < 0.01,
+                "{later}: {} vs {want}",
+                k.code_offset_samples
+            );
+            assert!((k.doppler_hz - a.doppler_hz).abs() < 0.01);
         }
     }
 }

@@ -39,7 +39,13 @@ use crate::tracking::loop_filter::{CarrierLoopFilter, CodeLoopFilter, LoopOrder}
 use crate::tracking::reacq::{local_search, ReacqConfig};
 use crate::units::SampleIndex;
 use num_complex::{Complex32, Complex64};
+
 use serde::Serialize;
+
+/// A wide-FLL reading further than this fraction of the integration rate from the running
+/// average is taken for a data-bit flip (a flip offsets it by 1/(2T); the acquisition hands
+/// over within 1/(4T)).
+const WIDE_FLL_FLIP_FRACTION: f64 = 0.35;
 
 /// Hysteresis of the weak-signal settings: they are left above `weak_cn0_dbhz` plus this, dB.
 const WEAK_EXIT_MARGIN_DB: f64 = 4.0;
@@ -774,7 +780,13 @@ impl TrackingChannel {
             ),
             _ => (0.0, 0.0),
         };
-        let fll_err = if self.fll_wide {
+        // A data-bit flip between the two integrations turns the wide reading into the error
+        // plus or minus 1/(2T) (wrapped), always away from the error's sign: taken as it is,
+        // one flip moved a 2 Hz handover error 12 Hz off. A wide reading that far from the
+        // running average is read by the data-insensitive discriminator instead (the same
+        // value for errors within 1/(4T), which the acquisition's handover is).
+        let flip_suspected = (fll_wide_err - self.fll_err_avg).abs() > WIDE_FLL_FLIP_FRACTION / t_s;
+        let fll_err = if self.fll_wide && !flip_suspected {
             fll_wide_err
         } else {
             fll_costas_err
