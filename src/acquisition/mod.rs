@@ -103,7 +103,9 @@
 //!   locked channels),
 //! - the SBAS PRN 120-158, QZSS L1S PRN 183-191 and QZSS L1 C/A PRN 193-202 codes, searched
 //!   on whole-bin Doppler rows with 5 blocks (coherent times up to 2 ms) when the last such
-//!   search is more than 10 s of samples old, and predicted with their Doppler in between.
+//!   search is more than 10 s of samples old (60 s if it found none), and predicted with their
+//!   Doppler in between (a receiver accelerating at several m/s² makes that prediction drift
+//!   within the 10 s, and the cancellation weaker).
 //!
 //! The projection removes 13-16 dB of a signal whose code offset is within a few tenths of a
 //! sample (what whole-sample shifts cannot represent is the front end's rounding of chip

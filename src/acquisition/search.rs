@@ -43,6 +43,9 @@ const INTERFERER_BLOCKS: usize = 5;
 /// this (s of samples) or later than the current one; in between, their states are predicted
 /// with their Doppler (a 5 Hz error moves the code by 0.03 chip in 10 s).
 const INTERFERER_REFRESH_S: f64 = 10.0;
+/// The same when the last search found none (a sky without strong SBAS or QZSS signals, or
+/// simulated data), s.
+const INTERFERER_IDLE_REFRESH_S: f64 = 60.0;
 /// Longest coherent time at which the SBAS and QZSS codes are searched (their search costs
 /// as many rows as the GPS search; beyond 2 ms it would dominate).
 const MAX_INTERFERER_COHERENT_MS: usize = 2;
@@ -176,12 +179,12 @@ pub struct Acquirer {
     cands: Vec<Vec<SetPeak>>,
     cancelled: Vec<CancelledSignal>,
     /// The strong SBAS and QZSS signals of the last search of their codes, and its first
-    /// sample (they are searched again after [`INTERFERER_REFRESH_S`], predicted in between).
+    /// sample (they are searched again after [`INTERFERER_REFRESH_S`], or
+    /// [`INTERFERER_IDLE_REFRESH_S`] if none was found, and predicted in between).
     others: Vec<CancelledSignal>,
     others_at: Option<SampleIndex>,
     clean: Vec<Complex32>,
-    cancel_chips: Vec<f32>,
-    cancel_replica: Vec<Complex32>,
+    cancel: verify::CancelScratch,
 }
 
 /// Mean `|x|²` of the first-dwell span and of the verification span (their ratio scales the
@@ -409,7 +412,7 @@ impl Acquirer {
             .collect();
         let spectra = vec![Complex32::new(0.0, 0.0); block_starts.len() * sub * n];
         let period_len = if verify_k > 0 {
-            (fs_hz * CA_CODE_PERIOD_S * 1.001).ceil() as usize + 3 + 2 * verify::MAX_CANCEL_TAPS
+            (fs_hz * CA_CODE_PERIOD_S * 1.001).ceil() as usize + 2
         } else {
             0
         };
@@ -451,8 +454,7 @@ impl Acquirer {
             others: Vec::with_capacity(32),
             others_at: None,
             clean: vec![Complex32::new(0.0, 0.0); if verify_k > 0 { span - first_span } else { 0 }],
-            cancel_chips: vec![0.0; period_len],
-            cancel_replica: vec![Complex32::new(0.0, 0.0); period_len],
+            cancel: verify::CancelScratch::new(period_len),
         })
     }
 
@@ -550,7 +552,12 @@ impl Acquirer {
         let refresh_others = verifying
             && plan.coherent_ms <= MAX_INTERFERER_COHERENT_MS
             && self.others_at.map_or(true, |t| {
-                at < t || (at - t) as f64 / plan.fs_hz > INTERFERER_REFRESH_S
+                let refresh_s = if self.others.is_empty() {
+                    INTERFERER_IDLE_REFRESH_S
+                } else {
+                    INTERFERER_REFRESH_S
+                };
+                at < t || (at - t) as f64 / plan.fs_hz > refresh_s
             });
         self.prepare(samples, requests, refresh_others)?;
         let plan = &self.plan;
@@ -666,14 +673,14 @@ impl Acquirer {
                 for k in &self.cancelled {
                     let code = code_index(k.signal);
                     verify::cancel_known(
+                        plan.avx2,
                         &mut self.clean,
                         lo,
                         plan.fs_hz,
                         &plan.codes[code],
                         k.code_offset_samples,
                         k.doppler_hz,
-                        &mut self.cancel_chips,
-                        &mut self.cancel_replica,
+                        &mut self.cancel,
                     );
                 }
                 verify_powers.verify = mean_power(&self.clean);

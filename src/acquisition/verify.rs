@@ -29,27 +29,6 @@ pub(super) const HYPOTHESES: [f64; 4] = [-0.75, -0.25, 0.25, 0.75];
 /// Lags per candidate (`−stride, 0, +stride`).
 pub(super) const LAGS: usize = 3;
 
-/// `Σ w[i]·c[i]` with eight independent lanes (vectorisable).
-#[inline]
-fn dot(w: &[Complex32], c: &[f32]) -> Complex32 {
-    let mut re = [0.0f32; 8];
-    let mut im = [0.0f32; 8];
-    let wc = w.chunks_exact(8);
-    let cc = c.chunks_exact(8);
-    let (wr, cr) = (wc.remainder(), cc.remainder());
-    for (wv, cv) in wc.zip(cc) {
-        for i in 0..8 {
-            re[i] += wv[i].re * cv[i];
-            im[i] += wv[i].im * cv[i];
-        }
-    }
-    let mut sum = Complex32::new(re.iter().sum(), im.iter().sum());
-    for (a, b) in wr.iter().zip(cr) {
-        sum += a * *b;
-    }
-    sum
-}
-
 /// `Σ a[i]·c[i]` with eight independent lanes (vectorisable).
 #[inline(always)]
 fn dot_real(a: &[f32], c: &[f32]) -> f32 {
@@ -143,6 +122,33 @@ pub(super) fn cancel_taps(fs_hz: f64) -> usize {
     ((0.5 * fs_hz / crate::signal::CA_CHIP_RATE_HZ).round() as usize).clamp(1, MAX_CANCEL_TAPS)
 }
 
+/// Scratch for [`cancel_known`]: code chips, carrier ramp and the real/imaginary parts of the
+/// wiped period and of its projection, each at least one code period plus
+/// `2·MAX_CANCEL_TAPS + 1` samples.
+pub(super) struct CancelScratch {
+    chips: Vec<f32>,
+    ramp: Vec<Complex32>,
+    re: Vec<f32>,
+    im: Vec<f32>,
+    proj_re: Vec<f32>,
+    proj_im: Vec<f32>,
+}
+
+impl CancelScratch {
+    /// Buffers for code periods of up to `len` samples.
+    pub(super) fn new(len: usize) -> Self {
+        let n = len + 2 * MAX_CANCEL_TAPS + 1;
+        CancelScratch {
+            chips: vec![0.0; n],
+            ramp: vec![Complex32::new(0.0, 0.0); n],
+            re: vec![0.0; n],
+            im: vec![0.0; n],
+            proj_re: vec![0.0; n],
+            proj_im: vec![0.0; n],
+        }
+    }
+}
+
 /// Remove a known signal from `buf`, which holds samples `lo..lo + buf.len()` of the search
 /// (sample 0 is the search's first sample). Over each code period the samples are projected
 /// onto the replicas `c(n − τ − l)·e^{j2π f n/fs}`, `l = −L..=L` samples
@@ -150,23 +156,54 @@ pub(super) fn cancel_taps(fs_hz: f64) -> usize {
 /// code offset error of a few tenths of a chip and part of the front end's rounding of the
 /// chips, so 13-16 dB of the signal goes (what remains are chip edges between samples that
 /// whole-sample shifts cannot represent), and with it the cross-correlation it adds to other
-/// codes' verification cells. A period holds one data bit
-/// (IS-GPS-200 20.3.2: bit edges fall on code starts). `code_offset_samples` is the
-/// [`super::AcqResult::code_offset_samples`] convention; `chips` and `replica` are scratch of
-/// at least one code period plus `2·MAX_CANCEL_TAPS + 1` samples.
+/// codes' verification cells. A period holds one data bit (IS-GPS-200 20.3.2: bit edges fall
+/// on code starts); the projection's complex amplitudes absorb the carrier phase, so each
+/// period's carrier starts at phase 0. `code_offset_samples` is the
+/// [`super::AcqResult::code_offset_samples`] convention. Runs the AVX2 build when `avx2`.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn cancel_known(
+    avx2: bool,
     buf: &mut [Complex32],
     lo: usize,
     fs_hz: f64,
     code: &crate::signal::CaCode,
     code_offset_samples: f64,
     doppler_hz: f64,
-    chips: &mut [f32],
-    replica: &mut [Complex32],
+    scratch: &mut CancelScratch,
+) {
+    let signal = (code, code_offset_samples, doppler_hz);
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the caller detected AVX2 and FMA.
+        unsafe { cancel_known_avx2(buf, lo, fs_hz, signal, scratch) };
+        return;
+    }
+    let _ = avx2;
+    cancel_known_body(buf, lo, fs_hz, signal, scratch)
+}
+
+/// [`cancel_known`] compiled for AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn cancel_known_avx2(
+    buf: &mut [Complex32],
+    lo: usize,
+    fs_hz: f64,
+    signal: (&crate::signal::CaCode, f64, f64),
+    scratch: &mut CancelScratch,
+) {
+    cancel_known_body(buf, lo, fs_hz, signal, scratch)
+}
+
+#[inline(always)]
+fn cancel_known_body(
+    buf: &mut [Complex32],
+    lo: usize,
+    fs_hz: f64,
+    (code, code_offset_samples, doppler_hz): (&crate::signal::CaCode, f64, f64),
+    scratch: &mut CancelScratch,
 ) {
     use crate::signal::{sample_code_into, CA_CHIP_RATE_HZ, CA_CODE_PERIOD_S, L1_HZ};
-    use num_complex::Complex64;
     const M: usize = 2 * MAX_CANCEL_TAPS + 1;
     let taps = cancel_taps(fs_hz);
     let m = 2 * taps + 1;
@@ -174,14 +211,25 @@ pub(super) fn cancel_known(
     let period = fs_hz * CA_CODE_PERIOD_S / scale;
     let rate_hz = CA_CHIP_RATE_HZ * scale;
     let hi = lo + buf.len();
-    let step = Complex64::from_polar(1.0, 2.0 * std::f64::consts::PI * doppler_hz / fs_hz);
-    let mut rot = Complex64::new(1.0, 0.0);
+    let max_len = (period.ceil() as usize + 1).min(scratch.ramp.len() - 2 * MAX_CANCEL_TAPS);
+    // The carrier over one period from phase 0 (renormalised f64 recursion).
+    let step =
+        num_complex::Complex64::from_polar(1.0, 2.0 * std::f64::consts::PI * doppler_hz / fs_hz);
+    let mut rot = num_complex::Complex64::new(1.0, 0.0);
+    for (k, r) in scratch.ramp[..max_len].iter_mut().enumerate() {
+        *r = Complex32::new(rot.re as f32, rot.im as f32);
+        rot *= step;
+        if k % 1024 == 1023 {
+            rot /= rot.norm();
+        }
+    }
     let mut start =
         code_offset_samples + ((lo as f64 - code_offset_samples) / period).floor() * period;
     while start < hi as f64 {
         let end = start + period;
         let a = (start.ceil().max(lo as f64)) as usize;
-        let b = (end.ceil() as usize).min(hi);
+        let b = (end.ceil() as usize).min(hi).min(a + max_len);
+        let phase0 = (a as f64 - taps as f64 - start) * rate_hz / fs_hz;
         start = end;
         if b <= a {
             continue;
@@ -189,30 +237,31 @@ pub(super) fn cancel_known(
         let len = b - a;
         // chips[k] is the code at sample a − taps + k; replica `l` (shift l − taps) reads
         // chips[k + 2·taps − l] at sample a + k.
-        let c = &mut chips[..len + 2 * taps];
-        let phase0 = (a as f64 - taps as f64 - (start - period)) * rate_hz / fs_hz;
-        sample_code_into(code, fs_hz, phase0, rate_hz, c);
-        let carrier = &mut replica[..len];
+        sample_code_into(
+            code,
+            fs_hz,
+            phase0,
+            rate_hz,
+            &mut scratch.chips[..len + 2 * taps],
+        );
+        let c = &scratch.chips[..len + 2 * taps];
+        let carrier = &scratch.ramp[..len];
         let x = &mut buf[a - lo..b - lo];
-        for (xv, cv) in x.iter_mut().zip(carrier.iter_mut()) {
-            *cv = Complex32::new(rot.re as f32, rot.im as f32);
-            *xv *= cv.conj();
-            rot *= step;
+        let (re, im) = (&mut scratch.re[..len], &mut scratch.im[..len]);
+        for (((xv, cv), r), i) in x.iter().zip(carrier).zip(re.iter_mut()).zip(im.iter_mut()) {
+            let w = xv * cv.conj();
+            *r = w.re;
+            *i = w.im;
         }
-        rot /= rot.norm();
         let shifted = |l: usize| &c[2 * taps - l..2 * taps - l + len];
         let mut z = [Complex32::new(0.0, 0.0); M];
         for (l, zl) in z.iter_mut().enumerate().take(m) {
-            *zl = dot(x, shifted(l));
+            *zl = Complex32::new(dot_real(re, shifted(l)), dot_real(im, shifted(l)));
         }
         // Gram matrix of the shifted replicas (Toeplitz over a code period).
         let mut gram = [[0.0f64; M]; M];
         for d in 0..m {
-            let g: f64 = shifted(0)
-                .iter()
-                .zip(shifted(d))
-                .map(|(p, q)| (p * q) as f64)
-                .sum();
+            let g = dot_real(shifted(0), shifted(d)) as f64;
             for l in 0..m - d {
                 gram[l][l + d] = g;
                 gram[l + d][l] = g;
@@ -221,12 +270,23 @@ pub(super) fn cancel_known(
         let Some(coef) = cholesky_solve(&gram, &z, m) else {
             continue;
         };
-        for (k, (xv, cv)) in x.iter_mut().zip(carrier.iter()).enumerate() {
-            let mut u = Complex32::new(0.0, 0.0);
-            for (l, bl) in coef.iter().enumerate().take(m) {
-                u += bl * c[k + 2 * taps - l];
+        let (pr, pi) = (&mut scratch.proj_re[..len], &mut scratch.proj_im[..len]);
+        pr.iter_mut().for_each(|v| *v = 0.0);
+        pi.iter_mut().for_each(|v| *v = 0.0);
+        for (l, bl) in coef.iter().enumerate().take(m) {
+            for ((u, v), &cv) in pr.iter_mut().zip(pi.iter_mut()).zip(shifted(l)) {
+                *u += bl.re * cv;
+                *v += bl.im * cv;
             }
-            *xv = (*xv - u) * cv;
+        }
+        for ((((xv, cv), r), i), (u, v)) in x
+            .iter_mut()
+            .zip(carrier)
+            .zip(re.iter())
+            .zip(im.iter())
+            .zip(pr.iter().zip(pi.iter()))
+        {
+            *xv = Complex32::new(r - u, i - v) * cv;
         }
     }
 }
@@ -311,18 +371,18 @@ mod tests {
             .skip(lo)
             .map(|(a, b)| a + b)
             .collect();
-        let mut chips = vec![0.0f32; 4100 + 2 * MAX_CANCEL_TAPS];
-        let mut replica = vec![Complex32::new(0.0, 0.0); 4100 + 2 * MAX_CANCEL_TAPS];
+        let mut scratch = CancelScratch::new(4001);
         let code = ca_code(Prn(7));
+        let avx2 = crate::dsp::kernel::detected_isa() != crate::dsp::kernel::KernelIsa::Portable;
         cancel_known(
+            avx2,
             &mut buf,
             lo,
             fs_hz,
             &code,
             1234.1,
             2348.0,
-            &mut chips,
-            &mut replica,
+            &mut scratch,
         );
         let residual: f64 = buf
             .iter()
@@ -342,15 +402,13 @@ mod tests {
     }
 
     #[test]
-    fn dot_matches_scalar_sum() {
-        let w: Vec<Complex32> = (0..37)
-            .map(|k| Complex32::new(k as f32 * 0.5, 1.0 - k as f32))
-            .collect();
+    fn dot_real_matches_scalar_sum() {
+        let a: Vec<f32> = (0..37).map(|k| k as f32 * 0.5 - 3.0).collect();
         let c: Vec<f32> = (0..37)
             .map(|k| if k % 3 == 0 { 1.0 } else { -1.0 })
             .collect();
-        let want: Complex32 = w.iter().zip(&c).map(|(a, b)| a * *b).sum();
-        assert!((dot(&w, &c) - want).norm() < 1e-4);
+        let want: f32 = a.iter().zip(&c).map(|(x, y)| x * y).sum();
+        assert!((dot_real(&a, &c) - want).abs() < 1e-4);
     }
 
     /// A tone at `δ` Hz from the row, wiped at the row: the hypothesis nearest `δ` recovers

@@ -165,11 +165,20 @@ pub fn sample_code_into(
 ) {
     let step = code_rate_hz / fs_hz;
     let len = CA_CODE_LENGTH as f64;
+    let inv_len = 1.0 / len;
     let start = code_phase_chips.rem_euclid(len);
     for (k, o) in out.iter_mut().enumerate() {
         let phase = start + k as f64 * step;
-        let idx = (phase.rem_euclid(len)) as usize;
-        *o = code[idx.min(CA_CODE_LENGTH - 1)] as f32;
+        // phase mod 1023 without a libm call (the truncating cast is a floor for phase >= 0;
+        // a negative rate is folded by the same correction).
+        let mut wrapped = phase - (phase * inv_len) as i64 as f64 * len;
+        if wrapped < 0.0 {
+            wrapped += len;
+        } else if wrapped >= len {
+            wrapped -= len;
+        }
+        let idx = (wrapped as usize).min(CA_CODE_LENGTH - 1);
+        *o = code[idx] as f32;
     }
 }
 
