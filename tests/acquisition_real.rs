@@ -36,6 +36,16 @@ fn open(cfg: SourceConfig) -> (f64, Vec<num_complex::Complex32>) {
     (src.fs_hz(), src.read_all())
 }
 
+/// The PocketSDR 4 MHz IQ recording (Q sign-inverted), or `None` when skipped.
+fn open_pocketsdr_4mhz() -> Option<(f64, Vec<num_complex::Complex32>)> {
+    let path = shared_testdata("if/pocketsdr_L1_20211202_084700_4MHz_IQ.bin")?;
+    let mut cfg = SourceConfig::new(path)
+        .with_format(SampleFormat::Ci8)
+        .with_fs_hz(4e6);
+    cfg.q_negate = true;
+    Some(open(cfg))
+}
+
 fn search_all(fs_hz: f64, x: &[num_complex::Complex32], cfg: &AcqConfig) -> Vec<AcqOutcome> {
     let mut acq = Acquirer::new(fs_hz, cfg).unwrap();
     let prns: Vec<Prn> = Prn::all().collect();
@@ -172,14 +182,9 @@ fn pocketsdr_12mhz_real_if() {
 
 #[test]
 fn pocketsdr_4mhz_iq() {
-    let Some(path) = shared_testdata("if/pocketsdr_L1_20211202_084700_4MHz_IQ.bin") else {
+    let Some((fs_hz, x)) = open_pocketsdr_4mhz() else {
         return;
     };
-    let mut cfg = SourceConfig::new(path)
-        .with_format(SampleFormat::Ci8)
-        .with_fs_hz(4e6);
-    cfg.q_negate = true;
-    let (fs_hz, x) = open(cfg);
     let expected = [
         (26, 610.0),
         (31, -246.0),
@@ -238,14 +243,9 @@ fn pocketsdr_4mhz_windows_multiple_dwell() {
     const WINDOW_STEP_S: f64 = 0.04;
     const WINDOWS: usize = 12;
     const MIN_J02_CN0_DBHZ: f64 = 44.0;
-    let Some(path) = shared_testdata("if/pocketsdr_L1_20211202_084700_4MHz_IQ.bin") else {
+    let Some((fs_hz, x)) = open_pocketsdr_4mhz() else {
         return;
     };
-    let mut cfg = SourceConfig::new(path)
-        .with_format(SampleFormat::Ci8)
-        .with_fs_hz(4e6);
-    cfg.q_negate = true;
-    let (fs_hz, x) = open(cfg);
     let acq_cfg = AcqConfig::default();
     let mut acq = Acquirer::new(fs_hz, &acq_cfg).unwrap();
     let prns: Vec<Prn> = Prn::all().collect();
