@@ -102,7 +102,7 @@
 //! - the signals the caller tracks ([`Acquirer::search_with_known`]; the receiver passes its
 //!   locked channels),
 //! - the SBAS PRN 120-158, QZSS L1S PRN 183-191 and QZSS L1 C/A PRN 193-202 codes, searched
-//!   on whole-bin Doppler rows with 5 blocks (coherent times up to 2 ms) when the last such
+//!   on whole-bin Doppler rows with 4 blocks (coherent times up to 2 ms) when the last such
 //!   search is more than 10 s of samples old (60 s if it found none), and predicted with their
 //!   Doppler in between (a receiver accelerating at several m/s² makes that prediction drift
 //!   within the 10 s, and the cancellation weaker).

@@ -38,7 +38,7 @@ const XCORR_DOPPLER_TOL_HZ: f64 = 100.0;
 const STRONG_PFA: f64 = 1e-6;
 /// Blocks of the first dwell of the SBAS and QZSS codes, which is searched on whole FFT bins
 /// only (1 kHz at 1 ms; only strong signals matter).
-const INTERFERER_BLOCKS: usize = 5;
+const INTERFERER_BLOCKS: usize = 4;
 /// The SBAS and QZSS codes are searched again when the last search of them is older than
 /// this (s of samples) or later than the current one; in between, their states are predicted
 /// with their Doppler (a 5 Hz error moves the code by 0.03 chip in 10 s).
@@ -184,7 +184,7 @@ pub struct Acquirer {
     others: Vec<CancelledSignal>,
     others_at: Option<SampleIndex>,
     clean: Vec<Complex32>,
-    cancel: verify::CancelScratch,
+    cancel: Vec<verify::CancelScratch>,
 }
 
 /// Mean `|x|²` of the first-dwell span and of the verification span (their ratio scales the
@@ -454,7 +454,9 @@ impl Acquirer {
             others: Vec::with_capacity(32),
             others_at: None,
             clean: vec![Complex32::new(0.0, 0.0); if verify_k > 0 { span - first_span } else { 0 }],
-            cancel: verify::CancelScratch::new(period_len),
+            cancel: (0..2)
+                .map(|_| verify::CancelScratch::new(period_len))
+                .collect(),
         })
     }
 
@@ -670,19 +672,31 @@ impl Acquirer {
             if !self.cancelled.is_empty() {
                 let lo = plan.first_span;
                 self.clean.copy_from_slice(&samples[lo..plan.span]);
-                for k in &self.cancelled {
-                    let code = code_index(k.signal);
-                    verify::cancel_known(
-                        plan.avx2,
-                        &mut self.clean,
-                        lo,
-                        plan.fs_hz,
-                        &plan.codes[code],
-                        k.code_offset_samples,
-                        k.doppler_hz,
-                        &mut self.cancel,
-                    );
-                }
+                // The two halves of the span in parallel (a code period across the middle is
+                // projected in two parts, each on its own samples).
+                let mid = self.clean.len() / 2;
+                let (first, second) = self.clean.split_at_mut(mid);
+                let (s0, s1) = self.cancel.split_at_mut(1);
+                let cancelled = &self.cancelled;
+                let cancel_all =
+                    |buf: &mut [Complex32], at: usize, scratch: &mut verify::CancelScratch| {
+                        for k in cancelled {
+                            verify::cancel_known(
+                                plan.avx2,
+                                buf,
+                                at,
+                                plan.fs_hz,
+                                &plan.codes[code_index(k.signal)],
+                                k.code_offset_samples,
+                                k.doppler_hz,
+                                scratch,
+                            );
+                        }
+                    };
+                rayon::join(
+                    || cancel_all(first, lo, &mut s0[0]),
+                    || cancel_all(second, lo + mid, &mut s1[0]),
+                );
                 verify_powers.verify = mean_power(&self.clean);
                 view = SampleView {
                     samples: &self.clean,
