@@ -145,6 +145,8 @@ struct Plan {
     inv: Arc<dyn Fft<f32>>,
     fwd: Arc<dyn Fft<f32>>,
     codes: Vec<CaCode>,
+    /// The signal of each code: GPS PRN 1-32 at indices 0..32, then SBAS and QZSS.
+    signals: Vec<L1Signal>,
     code_spectra: Vec<Complex32>,
     residual_phasors: Vec<Complex32>,
     block_starts: Vec<usize>,
@@ -315,9 +317,16 @@ impl Acquirer {
         // Code resampled so that `coherent_ms` periods fill exactly n samples.
         let fs_eff = n as f64 / t_nominal_s;
         // GPS PRN 1-32 at indices 0..32, then the SBAS and QZSS codes (interferers only).
-        let codes: Vec<CaCode> = Prn::all()
-            .map(ca_code)
-            .chain(other_signals().filter_map(|s| other_l1ca_code(s.prn_number())))
+        let signals: Vec<L1Signal> = Prn::all()
+            .map(L1Signal::Gps)
+            .chain(other_signals())
+            .collect();
+        let codes: Vec<CaCode> = signals
+            .iter()
+            .map(|s| match *s {
+                L1Signal::Gps(p) => ca_code(p),
+                other => other_l1ca_code(other.prn_number()).expect("an SBAS or QZSS PRN"),
+            })
             .collect();
         let mut code_spectra = vec![Complex32::new(0.0, 0.0); codes.len() * n];
         let mut replica = vec![0.0f32; n];
@@ -430,6 +439,7 @@ impl Acquirer {
                 inv,
                 fwd,
                 codes,
+                signals,
                 code_spectra,
                 residual_phasors,
                 block_starts,
@@ -598,12 +608,10 @@ impl Acquirer {
                 }
                 let cold = SearchRequest::cold(Prn(1), plan.cfg.doppler_max_hz);
                 let blocks = INTERFERER_BLOCKS.min(plan.cfg.noncoherent as usize);
-                other_signals()
-                    .enumerate()
-                    .collect::<Vec<_>>()
+                (32..plan.codes.len())
                     .into_par_iter()
-                    .map(|(i, signal)| {
-                        let code = 32 + i;
+                    .map(|code| {
+                        let signal = plan.signals[code];
                         let mut s = lock_scratch(pool);
                         let shape = DwellShape {
                             max_blocks: blocks,
@@ -686,7 +694,7 @@ impl Acquirer {
                                 buf,
                                 at,
                                 plan.fs_hz,
-                                &plan.codes[code_index(k.signal)],
+                                &plan.codes[plan.code_index(k.signal)],
                                 k.code_offset_samples,
                                 k.doppler_hz,
                                 scratch,
@@ -858,14 +866,6 @@ fn other_signals() -> impl Iterator<Item = L1Signal> {
     })
 }
 
-/// Index of a signal's code in [`Plan::codes`].
-fn code_index(signal: L1Signal) -> usize {
-    match signal {
-        L1Signal::Gps(p) => p.0 as usize - 1,
-        other => 32 + other_signals().position(|s| s == other).unwrap_or(0),
-    }
-}
-
 /// This thread's work buffers (a poisoned lock only means another search panicked; every
 /// buffer is rewritten before it is read).
 fn lock_scratch(pool: &[Mutex<Scratch>]) -> std::sync::MutexGuard<'_, Scratch> {
@@ -983,6 +983,11 @@ fn argmax(v: &[f32]) -> (usize, f32) {
 }
 
 impl Plan {
+    /// Index of a signal's code in [`Plan::codes`].
+    fn code_index(&self, signal: L1Signal) -> usize {
+        self.signals.iter().position(|&s| s == signal).unwrap_or(0)
+    }
+
     /// Grid rows (indices of `step_hz`) inside a Doppler window; at least the nearest one.
     fn row_range(&self, w: &DopplerWindow) -> (i64, i64) {
         let lo = ((w.center_hz - w.half_width_hz) / self.step_hz - 1e-9).ceil() as i64;

@@ -203,7 +203,7 @@ fn cancel_known_body(
     (code, code_offset_samples, doppler_hz): (&crate::signal::CaCode, f64, f64),
     scratch: &mut CancelScratch,
 ) {
-    use crate::signal::{CA_CHIP_RATE_HZ, CA_CODE_PERIOD_S, L1_HZ};
+    use crate::signal::{sample_code_into, CA_CHIP_RATE_HZ, CA_CODE_PERIOD_S, L1_HZ};
     const M: usize = 2 * MAX_CANCEL_TAPS + 1;
     let taps = cancel_taps(fs_hz);
     let m = 2 * taps + 1;
@@ -212,17 +212,8 @@ fn cancel_known_body(
     let rate_hz = CA_CHIP_RATE_HZ * scale;
     let hi = lo + buf.len();
     let max_len = (period.ceil() as usize + 1).min(scratch.ramp.len() - 2 * MAX_CANCEL_TAPS);
-    // The carrier over one period from phase 0 (renormalised f64 recursion).
-    let step =
-        num_complex::Complex64::from_polar(1.0, 2.0 * std::f64::consts::PI * doppler_hz / fs_hz);
-    let mut rot = num_complex::Complex64::new(1.0, 0.0);
-    for (k, r) in scratch.ramp[..max_len].iter_mut().enumerate() {
-        *r = Complex32::new(rot.re as f32, rot.im as f32);
-        rot *= step;
-        if k % 1024 == 1023 {
-            rot /= rot.norm();
-        }
-    }
+    // The carrier e^{+j2π f m/fs} over one period from phase 0.
+    fill_ramp(-doppler_hz, fs_hz, &mut scratch.ramp[..max_len]);
     let mut start =
         code_offset_samples + ((lo as f64 - code_offset_samples) / period).floor() * period;
     while start < hi as f64 {
@@ -237,10 +228,11 @@ fn cancel_known_body(
         let len = b - a;
         // chips[k] is the code at sample a − taps + k; replica `l` (shift l − taps) reads
         // chips[k + 2·taps − l] at sample a + k.
-        fill_chips(
+        sample_code_into(
             code,
+            fs_hz,
             phase0,
-            rate_hz / fs_hz,
+            rate_hz,
             &mut scratch.chips[..len + 2 * taps],
         );
         let c = &scratch.chips[..len + 2 * taps];
@@ -286,25 +278,6 @@ fn cancel_known_body(
             .zip(pr.iter().zip(pi.iter()))
         {
             *xv = Complex32::new(r - u, i - v) * cv;
-        }
-    }
-}
-
-/// `out[k]` = the chip of `code` at phase `phase0_chips + k·step_chips` (rectangular chips),
-/// from a Q32.32 phase accumulator (the step's rounding error, 2^-32 chip per sample, stays
-/// below 1e-5 chip over a code period).
-#[inline(always)]
-fn fill_chips(code: &crate::signal::CaCode, phase0_chips: f64, step_chips: f64, out: &mut [f32]) {
-    const ONE: f64 = 4_294_967_296.0;
-    let len = crate::signal::CA_CODE_LENGTH;
-    let wrap = (len as u64) << 32;
-    let mut phase = (phase0_chips.rem_euclid(len as f64) * ONE) as u64 % wrap;
-    let step = (step_chips.abs() * ONE) as u64 % wrap;
-    for o in out.iter_mut() {
-        *o = code[((phase >> 32) as usize).min(len - 1)] as f32;
-        phase += step;
-        if phase >= wrap {
-            phase -= wrap;
         }
     }
 }
