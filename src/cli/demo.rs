@@ -32,9 +32,16 @@ pub struct DemoArgs {
     pub json: bool,
 }
 
+/// Start of the demo, s of GPS week 2190: one second before a frame boundary (518 760 s,
+/// whose frame carries subframe 4 page 18, the ionosphere and UTC page), so the receiver is
+/// phase-locked when the first subframe 1 arrives and the first fix comes about 19 s in,
+/// leaving over 20 s of fixes in the 40 s run.
+pub const DEMO_START_TOW_S: f64 = 518_759.0;
+
 pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
     let t0 = Instant::now();
     let mut scenario = Scenario::default_static();
+    scenario.start.tow_s = Some(DEMO_START_TOW_S);
     if let Some(d) = args.duration_s {
         scenario.duration_s = d;
     }

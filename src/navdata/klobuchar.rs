@@ -15,6 +15,15 @@ use crate::navdata::IonoParams;
 use crate::time::GpsTime;
 use std::f64::consts::PI;
 
+/// Coefficients used until a broadcast set is decoded (subframe 4 page 18 arrives once every
+/// 12.5 min): the broadcast values of 2004-01-01 that RTKLIB uses as its default
+/// (`ion_default` in rtkcmn.c). A typical mid-latitude set removes about half the delay of a
+/// day near solar minimum, where no correction removes none.
+pub const DEFAULT_KLOBUCHAR: IonoParams = IonoParams {
+    alpha: [0.1118e-07, -0.7451e-08, -0.5961e-07, 0.1192e-06],
+    beta: [0.1167e+06, -0.2294e+06, -0.1311e+06, 0.1049e+07],
+};
+
 /// Night-time constant vertical delay DC, s (IS-GPS-200 Figure 20-4).
 const NIGHT_DELAY_S: f64 = 5.0e-9;
 /// Phase of the cosine: local time of the maximum delay, s (14:00 local, Figure 20-4).

@@ -106,8 +106,9 @@ struct ChannelObs {
     polarity_flipped: bool,
     last_lock_count: Option<u32>,
     was_phase_locked: bool,
-    /// Carrier NCO phase (cycles) at the previous epoch and its sample, for the Doppler.
-    last_carrier: Option<(SampleIndex, f64)>,
+    /// Carrier NCO phase (cycles) at the last epochs of continuous phase lock, with their
+    /// samples (oldest first, at most [`DOPPLER_FIT_EPOCHS`]).
+    phase_track: VecDeque<(SampleIndex, f64)>,
 }
 
 /// Builds observation epochs for a fixed set of channels (indexed as the runner's).
@@ -136,7 +137,7 @@ impl ObservablesBuilder {
                     polarity_flipped: false,
                     last_lock_count: None,
                     was_phase_locked: false,
-                    last_carrier: None,
+                    phase_track: VecDeque::with_capacity(DOPPLER_FIT_EPOCHS + 1),
                 };
                 n
             ],
@@ -202,16 +203,30 @@ impl ObservablesBuilder {
                 c.polarity = Some(*polarity);
             }
             if let Some(w) = week {
-                // The receive time was labelled with the reference week until now: move it
-                // to the decoded week (the time of week is unchanged).
-                if let Some((s0, t0)) = self.rx {
-                    if t0.week() != *w {
-                        self.rx = Some((s0, GpsTime::new(*w, t0.tow_s())));
-                    }
-                }
-                self.week = *w;
+                self.set_gps_time(GpsTime::new(*w, *start_tow_s));
             }
         }
+    }
+
+    /// A full GPS time known near the signal (a decoded subframe 1, or an anchor whose week
+    /// is known): the receive time, labelled with the reference week until now, moves to the
+    /// week that puts it within half a week of `t` (its time of week is unchanged).
+    pub fn set_gps_time(&mut self, t: GpsTime) {
+        if let Some((s0, t0)) = self.rx {
+            let relabelled = nearest_week(t0.tow_s(), t);
+            if relabelled.week() != t0.week() {
+                self.rx = Some((s0, relabelled));
+            }
+            self.week = relabelled.week();
+        } else {
+            self.week = t.week();
+        }
+    }
+
+    /// The week the receive time is labelled with (the reference week until a full time is
+    /// known through [`Self::set_gps_time`] or an anchor with a week).
+    pub fn week(&self) -> i32 {
+        self.week
     }
 
     /// Transmit time (SV time, s of week) of channel state `s`, if anchored.
@@ -265,17 +280,23 @@ impl ObservablesBuilder {
             } || std::mem::take(&mut c.polarity_flipped);
             c.last_lock_count = Some(s.lock_count);
             c.was_phase_locked = s.phase_locked;
-            // Doppler as the mean carrier NCO rate since the previous epoch when the carrier
-            // was continuous (far less noisy than the NCO frequency of the last
-            // integration); the instantaneous NCO frequency otherwise.
-            let doppler_hz = match c.last_carrier {
-                Some((s0, phase0)) if !slip && s.phase_locked && s.sample > s0 => {
-                    (s.carrier_nco_cycles - phase0) * self.fs_hz / (s.sample - s0) as f64
+            // Doppler at the epoch instant from the carrier NCO phase of the last
+            // DOPPLER_FIT_EPOCHS epochs of continuous phase lock: the slope at this epoch of
+            // the least-squares quadratic through them (exact for a constant acceleration;
+            // over 4 epochs at 10 Hz its noise is that of the mean rate over one interval,
+            // and a jerk j biases it by 0.0078 s^2 x j). The mean rate since the previous
+            // epoch would lag by half an interval (50 ms at 10 Hz: 0.25 m/s at 0.5 g). With
+            // fewer than three such epochs, the NCO frequency of the last integration.
+            if slip || !s.phase_locked || s.sample != sample {
+                c.phase_track.clear();
+            }
+            if s.sample == sample && s.phase_locked {
+                if c.phase_track.len() == DOPPLER_FIT_EPOCHS {
+                    c.phase_track.pop_front();
                 }
-                _ => s.doppler_hz,
-            };
-            c.last_carrier =
-                (s.sample == sample && s.phase_locked).then_some((s.sample, s.carrier_nco_cycles));
+                c.phase_track.push_back((s.sample, s.carrier_nco_cycles));
+            }
+            let doppler_hz = endpoint_rate_hz(&c.phase_track, self.fs_hz).unwrap_or(s.doppler_hz);
             let Some(tx_tow) = t else { continue };
             let dt = GpsTime::tow_difference(t_rx.tow_s(), *tx_tow);
             let half = match c.polarity {
@@ -306,6 +327,34 @@ impl ObservablesBuilder {
             sats,
         })
     }
+}
+
+/// Epochs of carrier phase in the Doppler fit (see [`ObservablesBuilder::epoch`]).
+pub const DOPPLER_FIT_EPOCHS: usize = 4;
+
+/// Slope at the newest point of the least-squares quadratic through `points` (sample, phase
+/// in cycles), Hz; `None` for fewer than three points.
+fn endpoint_rate_hz(points: &VecDeque<(SampleIndex, f64)>, fs_hz: f64) -> Option<f64> {
+    let &(last_sample, last_phase) = points.back()?;
+    if points.len() < 3 {
+        return None;
+    }
+    // Normal equations of phi - phi_last = a + b t + c t^2, t in s before the newest point.
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut v = nalgebra::Vector3::<f64>::zeros();
+    for &(sample, phase) in points {
+        let t = -((last_sample - sample) as f64) / fs_hz;
+        let row = nalgebra::Vector3::new(1.0, t, t * t);
+        m += row * row.transpose();
+        v += row * (phase - last_phase);
+    }
+    let x = m.lu().solve(&v)?;
+    Some(x[1])
+}
+
+/// The GPS time with time of week `tow_s` nearest to `t` (within half a week).
+pub fn nearest_week(tow_s: f64, t: GpsTime) -> GpsTime {
+    t.add_seconds(GpsTime::tow_difference(tow_s, t.tow_s()))
 }
 
 #[cfg(test)]

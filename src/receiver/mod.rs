@@ -41,6 +41,8 @@
 //! the first fix then comes about 1.2 s after the first complete subframe start, 1.3-7.3 s
 //! into the file. The week comes from the assisting ephemeris of that satellite.
 
+pub mod images;
+
 use crate::acquisition::{
     AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer, KnownSignal, SearchRequest,
 };
@@ -53,13 +55,14 @@ use crate::navdata::lnav::{
 use crate::navdata::{EphemerisStore, IonoParams, UtcParams};
 use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
 use crate::observables::{ObservationEpoch, LLI_SLIP};
-use crate::pvt::{ConfigError, HatchConfig, HatchFilter, PvtConfig, PvtSolution, PvtSolver};
+use crate::pvt::{ConfigError, HatchConfig, HatchFilter, NoFix, PvtConfig, PvtSolution, PvtSolver};
 use crate::signal::Prn;
 use crate::time::GpsTime;
 use crate::tracking::{
     ChannelConfig, ChannelError, ChannelInit, ChannelOutput, ChannelState, TrackingChannel,
 };
 use crate::units::SampleIndex;
+use images::{explaining_emitter, SignalAt};
 use num_complex::Complex32;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -72,6 +75,21 @@ pub const QUICK_ANCHOR_MAX_SPREAD_S: f64 = 0.03;
 const QUICK_BITS: usize = 2 + 2 * WORD_BITS;
 /// Seconds per GPS week (IS-GPS-200 20.3.3.2: TOW counts 0..100799 of 6 s).
 const SECONDS_PER_WEEK: f64 = 604_800.0;
+/// Observation epochs held back while the GPS week is unknown (5 min at 10 Hz); past that
+/// they go out labelled with the reference week.
+pub const MAX_HELD_EPOCHS: usize = 3000;
+/// A channel is checked this long after it starts, s: dropped if it has no bit sync (a strong
+/// acquisition, at or above [`BIT_SYNC_STRONG_CN0_DBHZ`]) or tracks more than
+/// [`DROP_BELOW_ACQ_DB`] below its acquisition C/N0.
+pub const CHANNEL_CHECK_S: f64 = 2.0;
+/// Acquisitions at or above this C/N0 must reach bit sync within [`CHANNEL_CHECK_S`], dB-Hz;
+/// weaker ones get [`WEAK_BIT_SYNC_DEADLINE_S`] (the histogram needs up to about 4 s at 30
+/// dB-Hz, see `tracking::bitsync`).
+pub const BIT_SYNC_STRONG_CN0_DBHZ: f64 = 35.0;
+/// Bit-sync deadline of a weak acquisition, s.
+pub const WEAK_BIT_SYNC_DEADLINE_S: f64 = 10.0;
+/// A channel tracking this far below its acquisition C/N0 at the check is dropped, dB.
+pub const DROP_BELOW_ACQ_DB: f64 = 10.0;
 
 /// A subframe start found by the quick anchor: the anchor event it would give.
 #[derive(Debug, Clone, Copy)]
@@ -312,6 +330,65 @@ pub struct ChannelReport {
     pub parity_failures: u64,
     /// Subframes 1-3 decoded into an ephemeris.
     pub ephemeris: bool,
+    /// SV health from the decoded subframe 1 or the assisting file (0 = healthy).
+    pub health: Option<u8>,
+    /// What happened to the satellite.
+    pub status: SatStatus,
+}
+
+/// What the receiver did with an acquired satellite.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum SatStatus {
+    /// Tracked on a channel (until the end of the run or the loss of its signal).
+    Tracked,
+    /// Tracked, but unhealthy: excluded from the solution.
+    Unhealthy,
+    /// Found, but every channel was taken (by healthier or stronger satellites).
+    NoFreeChannel,
+    /// A cross-correlation image of a stronger satellite; no channel started.
+    Image { of_prn: u8 },
+    /// Started, then dropped: no bit sync within the deadline.
+    NoBitSync,
+    /// Started, then dropped: tracking far below its acquisition C/N0.
+    WeakerThanAcquired,
+    /// Its channel was given to a healthy satellite.
+    ReleasedForHealthy,
+}
+
+impl SatStatus {
+    /// One line for people.
+    pub fn describe(&self) -> String {
+        match self {
+            SatStatus::Tracked => "tracked".into(),
+            SatStatus::Unhealthy => "tracked, unhealthy: excluded from the solution".into(),
+            SatStatus::NoFreeChannel => "found, no free channel".into(),
+            SatStatus::Image { of_prn } => {
+                format!("rejected: cross-correlation image of G{of_prn:02}")
+            }
+            SatStatus::NoBitSync => format!(
+                "dropped: no bit sync within {CHANNEL_CHECK_S} s (a cross-correlation or false detection)"
+            ),
+            SatStatus::WeakerThanAcquired => format!(
+                "dropped: tracked more than {DROP_BELOW_ACQ_DB} dB below its acquisition C/N0"
+            ),
+            SatStatus::ReleasedForHealthy => {
+                "unhealthy: channel released for a healthy satellite".into()
+            }
+        }
+    }
+}
+
+/// Where the week of the time tags came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeekSource {
+    /// A subframe 1 decoded from the signal.
+    Decoded,
+    /// The assisting navigation file.
+    Assisted,
+    /// Only the reference week (no subframe 1 decoded): the tags may be whole weeks off.
+    Reference,
 }
 
 /// What a run produced besides the streamed events.
@@ -337,6 +414,10 @@ pub struct RunReport {
     pub decoded: EphemerisStore,
     pub iono: Option<IonoParams>,
     pub utc: Option<UtcParams>,
+    /// The week of the time tags (None: no epoch was formed).
+    pub week_source: Option<WeekSource>,
+    /// Why no fix came, when none did.
+    pub no_fix_reason: Option<String>,
 }
 
 /// Per-satellite run statistics.
@@ -351,12 +432,38 @@ struct SatStats {
     parity_failures: u64,
     ephemeris: bool,
     bit_sync: bool,
+    health: Option<u8>,
+    status: SatStatus,
+}
+
+impl SatStats {
+    fn new(first: AcqResult, status: SatStatus) -> SatStats {
+        SatStats {
+            first,
+            acquisitions: 0,
+            tracked_s: 0.0,
+            cn0_sum: 0.0,
+            cn0_n: 0,
+            subframes: 0,
+            parity_failures: 0,
+            ephemeris: false,
+            bit_sync: false,
+            health: None,
+            status,
+        }
+    }
 }
 
 /// One channel slot: its tracking channel and its per-block output.
 struct Slot {
     channel: TrackingChannel,
     output: ChannelOutput,
+    /// Acquisition that started the channel.
+    started: AcqResult,
+    /// The start check ([`CHANNEL_CHECK_S`]) is done.
+    checked: bool,
+    /// C/N0 sum and count over the second before the check.
+    cn0_recent: (f64, usize),
 }
 
 struct State<'a> {
@@ -382,6 +489,12 @@ struct State<'a> {
     ttff: Option<SampleIndex>,
     reference: GpsTime,
     max_channels: usize,
+    /// Where the week of the time tags comes from, once known.
+    week: Option<WeekSource>,
+    /// Epochs formed while the week is unknown (sent out relabelled once it is).
+    held: Vec<ObservationEpoch>,
+    /// The last epoch's reason for no fix.
+    last_no_fix: Option<NoFix>,
     sink: &'a mut dyn ReceiverSink,
 }
 
@@ -406,7 +519,7 @@ pub fn run(
     } else {
         acq.cold(&head, start, &cfg.prns)?
     };
-    let mut acquired: Vec<AcqResult> = outcomes.iter().filter_map(|o| o.found()).cloned().collect();
+    let found: Vec<AcqResult> = outcomes.iter().filter_map(|o| o.found()).cloned().collect();
     let not_found: Vec<(Prn, f64)> = outcomes
         .iter()
         .filter_map(|o| match o {
@@ -414,11 +527,18 @@ pub fn run(
             AcqOutcome::Found(_) => None,
         })
         .collect();
-    if acquired.len() > cfg.max_channels {
-        acquired.sort_by(|a, b| b.metric.total_cmp(&a.metric));
-        acquired.truncate(cfg.max_channels);
-        acquired.sort_by_key(|a| a.prn);
-    }
+    // Cross-correlation images of the stronger detections get no channel.
+    let (mut acquired, images) = reject_images(fs, found, &[]);
+    // Healthy satellites first (health known from the assisting file), then the strongest.
+    let assist_store = assist.map(NavFile::store).unwrap_or_default();
+    let unhealthy = |p: Prn| store_health(&assist_store, p).is_some_and(|h| h != 0);
+    acquired.sort_by(|a, b| {
+        unhealthy(a.prn)
+            .cmp(&unhealthy(b.prn))
+            .then(b.metric.total_cmp(&a.metric))
+    });
+    let no_channel: Vec<AcqResult> = acquired.split_off(acquired.len().min(cfg.max_channels));
+    acquired.sort_by_key(|a| a.prn);
     let mut report = RunReport {
         fs_hz: fs,
         signal_s: 0.0,
@@ -433,15 +553,21 @@ pub fn run(
         decoded: EphemerisStore::new(),
         iono: assist.and_then(|a| a.iono),
         utc: assist.and_then(|a| a.utc),
+        week_source: None,
+        no_fix_reason: None,
     };
     if acquired.is_empty() && cfg.search_interval_ms == 0 {
+        report.no_fix_reason = Some("no satellite acquired".into());
         return Ok(report);
     }
     let ch_cfg = ChannelConfig::new(fs);
     ch_cfg.validate()?;
     let reference = GpsTime::new(cfg.reference_week, 0.0);
+    // Until subframe 4 page 18 (or the assisting file) gives the broadcast ionosphere, the
+    // solver uses the default coefficients (the first fix can come 12 min before that page).
     let iono = report.iono;
-    let make_solver = |p: &PvtConfig| PvtSolver::new(p.clone(), iono);
+    let solver_iono = Some(iono.unwrap_or(crate::navdata::klobuchar::DEFAULT_KLOBUCHAR));
+    let make_solver = |p: &PvtConfig| PvtSolver::new(p.clone(), solver_iono);
     let raw = cfg.pvt.as_ref().map(make_solver).transpose()?;
     let smooth = match (&cfg.pvt, &cfg.smoothing) {
         (Some(p), Some(h)) => Some((make_solver(p)?, HatchFilter::new(*h))),
@@ -450,7 +576,7 @@ pub fn run(
     let mut st = State {
         decoders: Vec::new(),
         obs: ObservablesBuilder::new(cfg.max_channels, fs, cfg.reference_week),
-        store: assist.map(NavFile::store).unwrap_or_default(),
+        store: assist_store,
         decoded: EphemerisStore::new(),
         iono,
         utc: report.utc,
@@ -467,11 +593,20 @@ pub fn run(
         ttff: None,
         reference,
         max_channels: cfg.max_channels,
+        week: None,
+        held: Vec::new(),
+        last_no_fix: None,
         sink,
     };
     let mut slots: Vec<Slot> = Vec::new();
     for a in &acquired {
         st.start_channel(&mut slots, &ch_cfg, a)?;
+    }
+    for (a, of) in &images {
+        st.note(a, SatStatus::Image { of_prn: of.0 });
+    }
+    for a in &no_channel {
+        st.note(a, SatStatus::NoFreeChannel);
     }
 
     let block_n = ((fs * cfg.block_ms as f64 * 1e-3) as usize).max(1);
@@ -517,22 +652,39 @@ pub fn run(
             || src.read_block(&mut next_buf[..want]),
         );
         st.on_block(&slots, fs);
+        st.check_channels(&mut slots, end, fs);
         total += len as u64;
         if end.0 % epoch_n == 0 {
             st.on_epoch(end, &slots);
         }
         if search_due {
             next_search = next_search_after;
-            let found = periodic_search(
+            let unhealthy: Vec<Prn> = slots
+                .iter()
+                .map(|s| s.channel.prn())
+                .filter(|&p| st.unhealthy(p))
+                .collect();
+            let search = periodic_search(
                 src,
                 end,
                 &mut acq,
                 &mut head,
                 cfg,
                 &slots,
+                &unhealthy,
                 &mut search_cursor,
             )?;
-            for a in found {
+            for (a, of) in &search.images {
+                st.note(a, SatStatus::Image { of_prn: of.0 });
+            }
+            for a in search.found {
+                if !st.has_free_slot(&slots) {
+                    if st.unhealthy(a.prn) {
+                        st.note(&a, SatStatus::NoFreeChannel);
+                        continue;
+                    }
+                    st.release_unhealthy(&mut slots);
+                }
                 st.start_channel(&mut slots, &ch_cfg, &a)?;
                 report.acquired_later.push(a);
             }
@@ -543,6 +695,9 @@ pub fn run(
     for (k, slot) in slots.iter().enumerate() {
         st.retire(k, &slot.channel);
     }
+    st.release_held(WeekSource::Reference);
+    report.week_source = st.week;
+    report.no_fix_reason = (st.fixes_raw == 0).then(|| st.no_fix_reason(&slots));
     report.signal_s = total as f64 / fs;
     report.epochs = st.epochs;
     report.fixes_raw = st.fixes_raw;
@@ -565,6 +720,8 @@ pub fn run(
             subframes_decoded: s.subframes,
             parity_failures: s.parity_failures,
             ephemeris: s.ephemeris,
+            health: s.health,
+            status: s.status,
         })
         .collect();
     report.decoded = st.decoded;
@@ -605,10 +762,18 @@ fn is_active(ch: &TrackingChannel) -> bool {
     ch.state() != ChannelState::Idle
 }
 
+/// What a periodic search gives: detections that get a channel (strongest first) and the
+/// detections rejected as cross-correlation images (with the satellite they image).
+struct PeriodicSearch {
+    found: Vec<AcqResult>,
+    images: Vec<(AcqResult, Prn)>,
+}
+
 /// The periodic search on the samples from `at`: up to `search_batch` PRNs
 /// without an active channel, in turn from `cursor` (an index into `cfg.prns`, advanced past
-/// the last PRN taken), when a slot is free; returns the detections that get a channel,
-/// strongest first.
+/// the last PRN taken), when a slot is free or held by an unhealthy satellite (`unhealthy`);
+/// cross-correlation images of the tracked signals or of stronger detections are rejected.
+#[allow(clippy::too_many_arguments)]
 fn periodic_search(
     src: &SampleSource,
     at: SampleIndex,
@@ -616,16 +781,22 @@ fn periodic_search(
     head: &mut [Complex32],
     cfg: &ReceiverConfig,
     slots: &[Slot],
+    unhealthy: &[Prn],
     cursor: &mut usize,
-) -> Result<Vec<AcqResult>, ReceiverError> {
+) -> Result<PeriodicSearch, ReceiverError> {
+    let none = || PeriodicSearch {
+        found: Vec::new(),
+        images: Vec::new(),
+    };
     let active: Vec<Prn> = slots
         .iter()
         .filter(|s| is_active(&s.channel))
         .map(|s| s.channel.prn())
         .collect();
+    let releasable = active.iter().filter(|p| unhealthy.contains(p)).count();
     let free = cfg.max_channels.saturating_sub(active.len());
-    if free == 0 {
-        return Ok(Vec::new());
+    if free + releasable == 0 {
+        return Ok(none());
     }
     let n = cfg.prns.len();
     let taken: Vec<usize> = (0..n)
@@ -638,10 +809,10 @@ fn periodic_search(
     }
     let prns: Vec<Prn> = taken.iter().map(|&k| cfg.prns[k]).collect();
     if prns.is_empty() {
-        return Ok(Vec::new());
+        return Ok(none());
     }
     if src.try_read_at(at, head)? < head.len() {
-        return Ok(Vec::new());
+        return Ok(none());
     }
     // The tracked satellites' signals are cancelled from the verification dwell, so that their
     // cross-correlations cannot pass for the PRNs searched.
@@ -649,19 +820,78 @@ fn periodic_search(
         .iter()
         .filter_map(|s| known_signal(&s.channel, at))
         .collect();
+    let tracked: Vec<SignalAt> = slots
+        .iter()
+        .filter_map(|s| {
+            let k = known_signal(&s.channel, at)?;
+            Some(SignalAt {
+                prn: k.prn,
+                code_offset_samples: k.code_offset_samples,
+                doppler_hz: k.doppler_hz,
+                cn0_dbhz: s.channel.cn0_dbhz()?,
+            })
+        })
+        .collect();
     let reqs: Vec<SearchRequest> = prns
         .iter()
         .map(|&p| SearchRequest::cold(p, cfg.acquisition.doppler_max_hz))
         .collect();
-    let mut found: Vec<AcqResult> = acq
+    let detections: Vec<AcqResult> = acq
         .search_with_known(head, at, &reqs, &known)?
         .iter()
         .filter_map(|o| o.found())
         .copied()
         .collect();
+    let (mut found, images) = reject_images(src.fs_hz(), detections, &tracked);
     found.sort_by(|a, b| b.metric.total_cmp(&a.metric).then(a.prn.cmp(&b.prn)));
-    found.truncate(free);
-    Ok(found)
+    // A healthy detection may take an unhealthy satellite's channel; an unhealthy one only a
+    // free channel (its health is unknown until it is decoded, so it counts as healthy).
+    found.truncate(free + releasable);
+    Ok(PeriodicSearch { found, images })
+}
+
+/// Split `detections` into the ones to track and the cross-correlation images (each with the
+/// satellite it images) of a stronger detection or of a `tracked` signal (see
+/// [`images`]). Detections are taken strongest first, so an image is never checked against
+/// another image.
+fn reject_images(
+    fs_hz: f64,
+    mut detections: Vec<AcqResult>,
+    tracked: &[SignalAt],
+) -> (Vec<AcqResult>, Vec<(AcqResult, Prn)>) {
+    detections.sort_by(|a, b| b.cn0_dbhz.total_cmp(&a.cn0_dbhz));
+    let at = |a: &AcqResult| SignalAt {
+        prn: a.prn,
+        code_offset_samples: a.code_offset_samples,
+        doppler_hz: a.doppler_hz,
+        cn0_dbhz: a.cn0_dbhz,
+    };
+    let mut emitters: Vec<SignalAt> = tracked.to_vec();
+    let mut kept = Vec::new();
+    let mut images = Vec::new();
+    for d in detections {
+        match explaining_emitter(fs_hz, &at(&d), &emitters) {
+            Some(e) => images.push((d, e.prn)),
+            None => {
+                emitters.push(at(&d));
+                kept.push(d);
+            }
+        }
+    }
+    (kept, images)
+}
+
+/// SV health of `prn` in `store` (its latest ephemeris), if it has one.
+fn store_health(store: &EphemerisStore, prn: Prn) -> Option<u8> {
+    store
+        .iter()
+        .filter(|e| e.prn == prn)
+        .max_by(|a, b| {
+            GpsTime::new(a.week, a.toe_s)
+                .seconds_since(GpsTime::new(b.week, b.toe_s))
+                .total_cmp(&0.0)
+        })
+        .map(|e| e.health)
 }
 
 impl State<'_> {
@@ -683,6 +913,9 @@ impl State<'_> {
         let slot = Slot {
             channel: TrackingChannel::new(ch_cfg, &init)?,
             output: ChannelOutput::default(),
+            started: *a,
+            checked: false,
+            cn0_recent: (0.0, 0),
         };
         let idle = |s: &Slot| !is_active(&s.channel);
         let reuse = slots
@@ -716,47 +949,245 @@ impl State<'_> {
                 }
             }
         }
-        let stats = self.sats.entry(a.prn.0).or_insert(SatStats {
-            first: *a,
-            acquisitions: 0,
-            tracked_s: 0.0,
-            cn0_sum: 0.0,
-            cn0_n: 0,
-            subframes: 0,
-            parity_failures: 0,
-            ephemeris: false,
-            bit_sync: false,
-        });
+        let stats = self
+            .sats
+            .entry(a.prn.0)
+            .or_insert_with(|| SatStats::new(*a, SatStatus::Tracked));
+        if stats.acquisitions == 0 {
+            // Found before without a channel (or rejected): this is its first channel.
+            stats.first = *a;
+        }
         stats.acquisitions += 1;
+        stats.status = SatStatus::Tracked;
         Ok(())
+    }
+
+    /// Record a satellite found but given no channel (`status` says why); a satellite that
+    /// had a channel keeps its record.
+    fn note(&mut self, a: &AcqResult, status: SatStatus) {
+        let s = self
+            .sats
+            .entry(a.prn.0)
+            .or_insert_with(|| SatStats::new(*a, status));
+        if s.acquisitions == 0 {
+            s.status = status;
+        }
+    }
+
+    /// SV health of `prn`: from a decoded subframe 1 on any slot, else the navigation store.
+    fn health(&self, prn: Prn) -> Option<u8> {
+        self.prns
+            .iter()
+            .zip(&self.decoders)
+            .filter(|(p, _)| **p == prn)
+            .find_map(|(_, d)| d.health())
+            .or_else(|| store_health(&self.store, prn))
+    }
+
+    /// Whether `prn` is known to be unhealthy.
+    fn unhealthy(&self, prn: Prn) -> bool {
+        self.health(prn).is_some_and(|h| h != 0)
+    }
+
+    /// Whether a new channel can start without taking one from another satellite.
+    fn has_free_slot(&self, slots: &[Slot]) -> bool {
+        slots.len() < self.max_channels || slots.iter().any(|s| !is_active(&s.channel))
+    }
+
+    /// Stop the weakest channel of a known-unhealthy satellite, so a healthy one can start.
+    fn release_unhealthy(&mut self, slots: &mut [Slot]) {
+        let victim = (0..slots.len())
+            .filter(|&k| is_active(&slots[k].channel) && self.unhealthy(self.prns[k]))
+            .min_by(|&a, &b| {
+                let c = |k: usize| slots[k].channel.cn0_dbhz().unwrap_or(f64::NEG_INFINITY);
+                c(a).total_cmp(&c(b))
+            });
+        if let Some(k) = victim {
+            slots[k].channel.stop();
+            self.set_status(k, SatStatus::ReleasedForHealthy);
+        }
+    }
+
+    fn set_status(&mut self, k: usize, status: SatStatus) {
+        if let Some(s) = self.sats.get_mut(&self.prns[k].0) {
+            s.status = status;
+        }
+    }
+
+    /// The start check of every channel [`CHANNEL_CHECK_S`] after it started (see the
+    /// constants): a channel without bit sync, or tracking far below its acquisition C/N0, is
+    /// a false or cross-correlation detection and is dropped.
+    fn check_channels(&mut self, slots: &mut [Slot], end: SampleIndex, fs_hz: f64) {
+        for k in 0..slots.len() {
+            let slot = &mut slots[k];
+            if slot.checked || !is_active(&slot.channel) {
+                continue;
+            }
+            let age_s = (end - slot.started.at) as f64 / fs_hz;
+            if age_s >= CHANNEL_CHECK_S - 1.0 {
+                for e in &slot.output.epochs {
+                    if let Some(c) = e.cn0_dbhz {
+                        slot.cn0_recent.0 += c;
+                        slot.cn0_recent.1 += 1;
+                    }
+                }
+            }
+            let strong = slot.started.cn0_dbhz >= BIT_SYNC_STRONG_CN0_DBHZ;
+            let bit_sync_due = if strong {
+                CHANNEL_CHECK_S
+            } else {
+                WEAK_BIT_SYNC_DEADLINE_S
+            };
+            let mut drop = None;
+            if age_s >= CHANNEL_CHECK_S {
+                let (sum, n) = slot.cn0_recent;
+                if n > 0 && sum / (n as f64) < slot.started.cn0_dbhz - DROP_BELOW_ACQ_DB {
+                    drop = Some(SatStatus::WeakerThanAcquired);
+                }
+            }
+            if drop.is_none() && age_s >= bit_sync_due {
+                if slot.channel.bit_residue().is_none() {
+                    drop = Some(SatStatus::NoBitSync);
+                }
+                slot.checked = true;
+            }
+            if let Some(status) = drop {
+                slot.checked = true;
+                slot.channel.stop();
+                self.set_status(k, status);
+            }
+        }
+    }
+
+    /// The GPS week became known (`source`): label every held epoch and the receive time
+    /// with it, and send the held epochs out.
+    fn week_known(&mut self, t: GpsTime, source: WeekSource) {
+        if self.week.is_some() {
+            return;
+        }
+        self.obs.set_gps_time(t);
+        for e in self.held.iter_mut() {
+            e.t_rx = crate::observables::tracking::nearest_week(e.t_rx.tow_s(), t);
+        }
+        self.release_held(source);
+    }
+
+    /// Send the held epochs out and stop holding (`source`: the week they carry).
+    fn release_held(&mut self, source: WeekSource) {
+        if self.week.is_none() && (!self.held.is_empty() || source != WeekSource::Reference) {
+            self.week = Some(source);
+        }
+        for e in std::mem::take(&mut self.held) {
+            self.sink.observation(&e);
+            if let Some((_, hatch)) = self.smooth.as_mut() {
+                hatch.smooth(&e);
+            }
+        }
+    }
+
+    /// Why the run gave no fix (for the summary).
+    fn no_fix_reason(&self, slots: &[Slot]) -> String {
+        if self.sats.values().all(|s| s.acquisitions == 0) {
+            return "no satellite acquired".into();
+        }
+        if self.epochs == 0 {
+            let synced = slots
+                .iter()
+                .filter(|s| s.channel.bit_residue().is_some())
+                .count();
+            return format!(
+                "no time of week decoded (no subframe passed parity; {synced} channels reached bit sync)"
+            );
+        }
+        if self.week.is_none() || self.week == Some(WeekSource::Reference) {
+            return "GPS week unknown: no subframe 1 decoded".into();
+        }
+        let mut healthy: Vec<Prn> = self
+            .store
+            .iter()
+            .filter(|e| e.health == 0)
+            .map(|e| e.prn)
+            .collect();
+        healthy.dedup();
+        if healthy.len() < 4 {
+            let mut unhealthy: Vec<String> = self
+                .store
+                .iter()
+                .filter(|e| e.health != 0)
+                .map(|e| e.prn.to_string())
+                .collect();
+            unhealthy.dedup();
+            let mut r = format!(
+                "ephemerides of {} healthy satellites (4 needed)",
+                healthy.len()
+            );
+            if !unhealthy.is_empty() {
+                r += &format!("; unhealthy: {}", unhealthy.join(", "));
+            }
+            return r;
+        }
+        match self.last_no_fix {
+            Some(NoFix::TooFewSatellites { usable }) => format!(
+                "{usable} healthy satellites with an ephemeris above the mask at the last epoch (4 needed)"
+            ),
+            Some(e) => format!("last epoch: {e}"),
+            None => "no solution attempted".into(),
+        }
     }
 
     /// Fold slot `k`'s decoder and channel into its satellite's statistics (before the slot
     /// is reused, and at the end).
     fn retire(&mut self, k: usize, ch: &TrackingChannel) {
+        let health = self.health(self.prns[k]);
         if let Some(s) = self.sats.get_mut(&self.prns[k].0) {
             let d = &self.decoders[k];
             s.subframes += d.subframes_decoded();
             s.parity_failures += d.parity_failures();
             s.ephemeris |= d.ephemeris().is_some();
             s.bit_sync |= ch.bit_residue().is_some();
+            s.health = health.or(s.health);
+            if s.status == SatStatus::Tracked && s.health.is_some_and(|h| h != 0) {
+                s.status = SatStatus::Unhealthy;
+            }
         }
     }
 
     fn on_block(&mut self, slots: &[Slot], fs_hz: f64) {
         for (k, slot) in slots.iter().enumerate() {
             let out = &slot.output;
-            self.obs.on_bits(k, &out.bits);
             let prn = self.prns[k];
             for b in &out.bits {
+                // One bit at a time: a replay at bit sync can hand over seconds of bits, and
+                // an anchor must find its bit in the observables' history.
+                self.obs.on_bits(k, std::slice::from_ref(b));
                 let events: Vec<NavEvent> = self.decoders[k].push(b.bit, b.sample).collect();
-                for ev in events {
+                for mut ev in events {
+                    if let NavEvent::TowAnchor {
+                        week: week @ None,
+                        start_tow_s,
+                        ..
+                    } = &mut ev
+                    {
+                        // The week of an assisting ephemeris of this satellite.
+                        *week = self.store_week(prn, *start_tow_s);
+                    }
                     self.obs.on_nav_event(k, &ev);
-                    if matches!(ev, NavEvent::TowAnchor { .. }) {
+                    if let NavEvent::TowAnchor {
+                        week, start_tow_s, ..
+                    } = ev
+                    {
                         self.awaiting_anchor[k] = false;
+                        if let (Some(w), None) = (week, self.decoders[k].subframe1_time()) {
+                            self.week_known(GpsTime::new(w, start_tow_s), WeekSource::Assisted);
+                        }
                     }
                     self.on_nav_event(&ev);
                     self.sink.nav_event(prn, &ev);
+                }
+                if self.week.is_none() {
+                    if let Some(t) = self.decoders[k].subframe1_time() {
+                        self.week_known(t, WeekSource::Decoded);
+                    }
                 }
                 self.quick_anchor(k, b.bit, b.sample, fs_hz);
             }
@@ -813,14 +1244,7 @@ impl State<'_> {
             }) else {
                 continue;
             };
-            let prn = self.prns[j];
-            let week = self.store.iter().find(|e| e.prn == prn).and_then(|e| {
-                let weeks = ((c.start_tow_s - e.toe_s) / SECONDS_PER_WEEK).round() as i32;
-                let week = e.week - weeks;
-                let dt =
-                    GpsTime::new(week, c.start_tow_s).seconds_since(GpsTime::new(e.week, e.toe_s));
-                (dt.abs() < 86_400.0).then_some(week)
-            });
+            let week = self.store_week(self.prns[j], c.start_tow_s);
             let ev = NavEvent::TowAnchor {
                 tow_s: c.tow_s,
                 start_tow_s: c.start_tow_s,
@@ -831,7 +1255,21 @@ impl State<'_> {
             };
             self.obs.on_nav_event(j, &ev);
             self.awaiting_anchor[j] = false;
+            if let Some(w) = week {
+                self.week_known(GpsTime::new(w, c.start_tow_s), WeekSource::Assisted);
+            }
         }
+    }
+
+    /// The week of time of week `start_tow_s` from an ephemeris of `prn` in the navigation
+    /// store (assisting file or decoded), if one lies within a day of it.
+    fn store_week(&self, prn: Prn, start_tow_s: f64) -> Option<i32> {
+        self.store.iter().find(|e| e.prn == prn).and_then(|e| {
+            let weeks = ((start_tow_s - e.toe_s) / SECONDS_PER_WEEK).round() as i32;
+            let week = e.week - weeks;
+            let dt = GpsTime::new(week, start_tow_s).seconds_since(GpsTime::new(e.week, e.toe_s));
+            (dt.abs() < 86_400.0).then_some(week)
+        })
     }
 
     fn on_nav_event(&mut self, ev: &NavEvent) {
@@ -879,15 +1317,28 @@ impl State<'_> {
             }
         }
         self.epochs += 1;
+        if self.week.is_none() {
+            // The week is unknown (no subframe 1, no assisting ephemeris): hold the epoch
+            // until it is, so that no time tag carries a week the signal contradicts. No
+            // ephemeris can be complete before its subframe 1, so nothing could be solved.
+            self.held.push(epoch);
+            if self.held.len() >= MAX_HELD_EPOCHS {
+                self.release_held(WeekSource::Reference);
+            }
+            return;
+        }
         self.sink.observation(&epoch);
         if let Some(solver) = self.raw.as_mut() {
-            if let Ok(sol) = solver.solve(&epoch, &self.store) {
-                self.fixes_raw += 1;
-                self.ttff.get_or_insert(sample);
-                self.sink.solution(SolutionKind::Raw, &sol, &epoch);
-                // Receiver-clock model: the tag steps in whole ms toward GPS time.
-                self.obs
-                    .steer_clock(sol.clock_bias_m / crate::units::SPEED_OF_LIGHT_M_S);
+            match solver.solve(&epoch, &self.store) {
+                Ok(sol) => {
+                    self.fixes_raw += 1;
+                    self.ttff.get_or_insert(sample);
+                    self.sink.solution(SolutionKind::Raw, &sol, &epoch);
+                    // Receiver-clock model: the tag steps in whole ms toward GPS time.
+                    self.obs
+                        .steer_clock(sol.clock_bias_m / crate::units::SPEED_OF_LIGHT_M_S);
+                }
+                Err(e) => self.last_no_fix = Some(e),
             }
         }
         if let Some((solver, hatch)) = self.smooth.as_mut() {

@@ -39,6 +39,7 @@ use crate::tracking::loop_filter::{CarrierLoopFilter, CodeLoopFilter, LoopOrder}
 use crate::tracking::reacq::{local_search, ReacqConfig};
 use crate::units::SampleIndex;
 use num_complex::{Complex32, Complex64};
+use std::collections::VecDeque;
 
 use serde::Serialize;
 
@@ -49,6 +50,21 @@ const WIDE_FLL_FLIP_FRACTION: f64 = 0.35;
 
 /// Hysteresis of the weak-signal settings: they are left above `weak_cn0_dbhz` plus this, dB.
 const WEAK_EXIT_MARGIN_DB: f64 = 4.0;
+
+/// Phase-locked 1 ms prompts kept while bit sync is pending, code periods (12 s: two
+/// subframes). When bit sync decides, the whole bits among them are demodulated at once, so a
+/// subframe whose preamble came before the decision is not lost (bit sync can wait seconds
+/// for the first data transition: gps-sdr-sim, for one, leaves subframe 4 and 5 words
+/// empty).
+const PROMPT_HISTORY_PERIODS: usize = 12_000;
+
+/// One phase-locked prompt of the bit-sync history.
+#[derive(Debug, Clone, Copy)]
+struct PromptRecord {
+    period: u64,
+    sample: SampleIndex,
+    prompt_i: f64,
+}
 
 /// Loop bandwidths, spacing and integration of one channel phase.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -351,6 +367,8 @@ pub struct TrackingChannel {
     code: CodeLoopFilter,
     ms_in_state: u64,
     bitsync: BitSync,
+    /// Prompts since phase lock while bit sync is pending (replayed as bits once it decides).
+    prompt_history: VecDeque<PromptRecord>,
     bit_residue: Option<u32>,
     bit_sum: f64,
     bit_start: Option<(u64, SampleIndex)>,
@@ -414,6 +432,7 @@ impl TrackingChannel {
             code: CodeLoopFilter::new(LoopOrder::Second, p.dll_bn_hz),
             ms_in_state: 0,
             bitsync: BitSync::default(),
+            prompt_history: VecDeque::with_capacity(PROMPT_HISTORY_PERIODS),
             bit_residue: None,
             bit_sum: 0.0,
             bit_start: None,
@@ -481,6 +500,13 @@ impl TrackingChannel {
     pub fn phase_locked(&self) -> bool {
         self.phase_lock.get()
             && matches!(self.state, ChannelState::Tracking | ChannelState::BitSynced)
+    }
+
+    /// Stop the channel for good (the receiver drops it: a cross-correlation image, a
+    /// channel that never reached bit sync, or one released for a healthier satellite).
+    pub fn stop(&mut self) {
+        self.set_phase(ChannelState::Idle);
+        self.prompt_history.clear();
     }
 
     /// The correlator seam: integrate with an externally chosen command (vector/ultra-tight
@@ -688,12 +714,15 @@ impl TrackingChannel {
                 if let Some(m) = self.m2m4.push(p) {
                     self.cn0 = Some(m);
                 }
+                let sample = period_start(c, k);
+                self.record_prompt(period, sample, p.re);
                 let freq_locked = self.state == ChannelState::Tracking
                     || (self.state == ChannelState::PullIn && !self.fll_wide);
                 if freq_locked {
                     let coherent = self.phase_locked();
                     if let Some(r) = self.bitsync.push(period, p, coherent) {
                         self.bit_residue = Some(r);
+                        self.replay_bits(r, out);
                     }
                 }
             } else {
@@ -720,13 +749,7 @@ impl TrackingChannel {
                             });
                         }
                     }
-                    let s = if k == 0 {
-                        c.start
-                    } else {
-                        // Sample of period k's start: interpolate within the integration.
-                        c.start + (c.samples * k as u64) / c.periods as u64
-                    };
-                    self.bit_start = Some((period, s));
+                    self.bit_start = Some((period, period_start(c, k)));
                     self.bit_sum = 0.0;
                     self.bit_periods = 0;
                 }
@@ -913,6 +936,61 @@ impl TrackingChannel {
         }
     }
 
+    /// Keep a phase-locked prompt for the replay at bit sync; a prompt without phase lock
+    /// (or after a gap) breaks the run, so the history holds one continuous lock.
+    fn record_prompt(&mut self, period: u64, sample: SampleIndex, prompt_i: f64) {
+        let contiguous = match self.prompt_history.back() {
+            Some(r) => r.period + 1 == period,
+            None => true,
+        };
+        if !self.phase_locked() || !contiguous {
+            self.prompt_history.clear();
+            if !self.phase_locked() {
+                return;
+            }
+        }
+        if self.prompt_history.len() == PROMPT_HISTORY_PERIODS {
+            self.prompt_history.pop_front();
+        }
+        self.prompt_history.push_back(PromptRecord {
+            period,
+            sample,
+            prompt_i,
+        });
+    }
+
+    /// Bit sync just decided on residue `r`: demodulate the whole bits held in the prompt
+    /// history (all phase-locked and contiguous) into `out`, and carry the bit in progress on
+    /// into the live bit accumulation.
+    fn replay_bits(&mut self, r: u32, out: &mut ChannelOutput) {
+        let per_bit = CODE_PERIODS_PER_BIT as u64;
+        let mut current: Option<(u64, SampleIndex, f64, u32)> = None;
+        for rec in self.prompt_history.drain(..) {
+            if (rec.period + per_bit - r as u64 % per_bit) % per_bit == 0 {
+                if let Some((bp, bs, sum, n)) = current {
+                    if n == CODE_PERIODS_PER_BIT {
+                        out.bits.push(HardBit {
+                            sample: bs,
+                            period: bp,
+                            bit: sum < 0.0,
+                            soft: sum,
+                        });
+                    }
+                }
+                current = Some((rec.period, rec.sample, 0.0, 0));
+            }
+            if let Some((_, _, sum, n)) = current.as_mut() {
+                *sum += rec.prompt_i;
+                *n += 1;
+            }
+        }
+        if let Some((bp, bs, sum, n)) = current {
+            self.bit_start = Some((bp, bs));
+            self.bit_sum = sum;
+            self.bit_periods = n;
+        }
+    }
+
     fn enter_lost(&mut self) {
         self.set_phase(ChannelState::Lost);
         self.weak_signal = false;
@@ -925,5 +1003,14 @@ impl TrackingChannel {
         self.reacq_wait_ms = 0;
         self.reacq_start = None;
         self.reacq_attempts = 0;
+    }
+}
+
+/// First sample of period `k` of integration `c` (interpolated within the integration).
+fn period_start(c: &Correlations, k: usize) -> SampleIndex {
+    if k == 0 {
+        c.start
+    } else {
+        c.start + (c.samples * k as u64) / c.periods.max(1) as u64
     }
 }

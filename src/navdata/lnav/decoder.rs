@@ -10,11 +10,15 @@
 //! References: IS-GPS-200 20.3.3.1 (preamble), 20.3.3.2 (HOW, TOW count), 20.3.5.2 (parity,
 //! D29*/D30*), 20.3.4.3 (IODC/IODE).
 //!
-//! Synchronisation: while searching, each new bit makes the bit 308 bits back a candidate
-//! subframe start; it is accepted when the 8 bits there read the preamble in one polarity,
-//! the TLM and HOW words pass parity in that polarity (with the two bits before the candidate
-//! as D29*, D30*, or 0, 0 when the stream starts later), the HOW subframe ID is 1..5, and the
-//! preamble appears again 300 bits later in the same polarity. Once synchronised, each
+//! Synchronisation: while searching, each new bit makes two candidate subframe starts. The
+//! bit 300 bits back is accepted as soon as the 8 bits there read the preamble in one
+//! polarity and all ten words of the subframe it starts pass parity in that polarity (with
+//! the two bits before the candidate as D29*, D30*, or 0, 0 when the stream starts later) and
+//! decode (HOW subframe ID 1..5): 60 parity bits and the preamble make a false sync
+//! negligible, so the first complete subframe synchronises and is used at once. The bit 308
+//! bits back is accepted when its TLM and HOW words pass parity and the preamble appears
+//! again 300 bits later (in either polarity): that synchronises on a subframe whose later
+//! words failed parity (its content is dropped, its TOW anchor kept). Once synchronised, each
 //! subframe is checked when its 60th bit (end of the HOW) arrives: a valid TLM+HOW gives a TOW
 //! anchor at once; its content is used when its 300th bit arrives and all ten words pass
 //! parity. A subframe with any parity failure is dropped (no content is used) and counted.
@@ -186,6 +190,18 @@ impl FrameDecoder {
         self.subframes_decoded
     }
 
+    /// GPS time (full week) of the start of the latest decoded subframe 1 (`None` before
+    /// one): from then on this satellite's signal fixes the week of every time tag.
+    pub fn subframe1_time(&self) -> Option<GpsTime> {
+        self.sf1.map(|(_, t)| t)
+    }
+
+    /// SV health of the latest decoded subframe 1 (IS-GPS-200 20.3.3.3.1.4: 0 = all signals
+    /// OK), `None` before one.
+    pub fn health(&self) -> Option<u8> {
+        self.sf1.map(|(s, _)| s.health)
+    }
+
     /// The latest assembled ephemeris.
     pub fn ephemeris(&self) -> Option<&Ephemeris> {
         self.ephemeris.as_ref()
@@ -247,6 +263,9 @@ impl FrameDecoder {
     }
 
     fn search(&mut self) {
+        if self.search_complete_subframe() {
+            return;
+        }
         let span = (SUBFRAME_BITS + 8) as u64;
         if self.total_bits < span {
             return;
@@ -279,6 +298,38 @@ impl FrameDecoder {
             self.polarity = next_pol;
             return;
         }
+    }
+
+    /// The subframe whose last bit just arrived, accepted when all ten words pass parity and
+    /// decode in one polarity: synchronise on it and use it at once (see the module doc).
+    fn search_complete_subframe(&mut self) -> bool {
+        let Some(cand) = self.total_bits.checked_sub(SUBFRAME_BITS as u64) else {
+            return false;
+        };
+        for pol in [Polarity::Upright, Polarity::Inverted] {
+            if self.header_valid(cand, pol).is_none() {
+                continue;
+            }
+            let Some(words) = self.words(cand, 10, pol) else {
+                continue;
+            };
+            let (d29, d30) = self.prev_bits(cand, pol);
+            if check_parity(&words, d29, d30)
+                .and_then(|data| decode_subframe(&data))
+                .is_err()
+            {
+                continue;
+            }
+            self.polarity = pol;
+            self.consecutive_failures = 0;
+            self.state = State::Locked {
+                start: self.total_bits,
+                header_ok: false,
+            };
+            self.process_subframe(cand, true);
+            return true;
+        }
+        false
     }
 
     fn advance(&mut self, start: u64, header_ok: bool) {
