@@ -17,9 +17,13 @@ const MAX_SMOOTHED_HORIZONTAL_RMS_M: f64 = 0.3;
 const MAX_RAW_HORIZONTAL_RMS_M: f64 = 1.0;
 const MAX_RAW_VERTICAL_RMS_M: f64 = 2.0;
 const MAX_VELOCITY_RMS_M_S: f64 = 0.05;
-/// Subframe 1 of the second frame (transmitted from 30 s) completes the fourth satellite's
-/// subframes 1-3 at about 36.1 s receive time; the first fix must follow within 1 s.
-const MAX_TTFF_S: f64 = 37.1;
+/// The demo starts 1 s before a frame boundary: subframes 1-3 of the first frame complete
+/// the fourth satellite's ephemeris at about 19.08 s receive time (18 s of subframes plus the
+/// 1 s lead and the travel time); the first fix must follow within 1 s (issue 11).
+const MAX_TTFF_S: f64 = 20.1;
+/// At least 20 s of fixes at 10 Hz in the 40 s run (issue 11), so the statistics are not
+/// one short draw.
+const MIN_FIXES: u64 = 200;
 /// RTKLIB's single-point solution of our obs.rnx + nav.rnx against our raw solution at the
 /// same epochs, 3-D. Both use broadcast Klobuchar and Saastamoinen; the difference is the
 /// weighting (RTKLIB: its error model per elevation; gnssrx: elevation weights). Measured
@@ -54,6 +58,8 @@ fn demo_runs_end_to_end_with_named_budgets() {
     assert!(tracked.len() >= 5, "tracked {}", tracked.len());
     let ttff = v["ttff_s"].as_f64().expect("a first fix");
     assert!(ttff <= MAX_TTFF_S, "TTFF {ttff} s");
+    let fixes = v["fixes"].as_u64().expect("fix count");
+    assert!(fixes >= MIN_FIXES, "{fixes} fixes");
     let h = v["stats"]["horizontal_rms_m"].as_f64().unwrap();
     let hr = v["stats_raw"]["horizontal_rms_m"].as_f64().unwrap();
     let vr = v["stats_raw"]["vertical_rms_m"].as_f64().unwrap();

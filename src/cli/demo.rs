@@ -58,7 +58,6 @@ pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
         sim.satellites.len(),
         t0.elapsed().as_secs_f64()
     );
-    let start = scenario.start_time()?;
     let ifile = sim_dir.join(format!("rx.{}", scenario.output.format.name()));
     let pargs = ProcessArgs {
         file: ifile,
@@ -71,7 +70,10 @@ pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
         smoothing_s: 100.0,
         mask_deg: 10.0,
         obs_interval_ms: 100,
-        ref_week: Some(start.week()),
+        // No reference week: the week comes from the decoded subframe 1, as for any
+        // recording (the system clock's week only resolves the 10-bit rollover).
+        ref_week: None,
+        max_channels: crate::receiver::DEFAULT_MAX_CHANNELS,
         truth: Some(sim_dir.join("rx_truth.csv")),
         ref_pos: None,
         ref_lla: None,

@@ -23,7 +23,7 @@ use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
-use crate::receiver::{ReceiverConfig, ReceiverSink, RunReport, SolutionKind};
+use crate::receiver::{ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
 use crate::report::nmea::NmeaWriter;
@@ -82,9 +82,13 @@ pub struct ProcessArgs {
     /// Observation epoch interval, ms (a multiple of 20).
     #[arg(long = "obs-interval-ms", value_name = "MS", default_value_t = 100)]
     pub obs_interval_ms: u32,
-    /// Reference GPS week for the 10-bit week rollover [default: today's week].
+    /// Reference GPS week for the 10-bit week rollover [default: today's week]. Only resolves
+    /// the rollover: the time tags carry the week of the decoded subframe 1.
     #[arg(long = "ref-week", value_name = "WEEK")]
     pub ref_week: Option<i32>,
+    /// Most satellites tracked at once (healthy satellites first, then the strongest).
+    #[arg(long = "max-channels", value_name = "N", default_value_t = crate::receiver::DEFAULT_MAX_CHANNELS)]
+    pub max_channels: usize,
     /// Simulator receiver truth CSV (`*_truth.csv`) for the statistics.
     #[arg(long, conflicts_with_all = ["ref_pos", "ref_lla"])]
     pub truth: Option<PathBuf>,
@@ -353,6 +357,7 @@ struct ConfigSummary {
     obs_interval_ms: u32,
     smoothing_s: f64,
     reference_week: i32,
+    max_channels: usize,
     pvt: PvtConfig,
 }
 
@@ -379,6 +384,7 @@ struct SatellitesSummary {
     /// Found by the periodic searches (not visible or too weak at the start, or lost).
     acquired_later: Vec<AcquiredSummary>,
     not_found: Vec<NotFoundSummary>,
+    /// Every satellite found, with what happened to it (`status`) and its own figures.
     tracked: Vec<crate::receiver::ChannelReport>,
 }
 
@@ -390,7 +396,11 @@ pub struct ProcessSummary {
     config: ConfigSummary,
     satellites: SatellitesSummary,
     epochs: usize,
+    /// Where the week of the time tags came from (decoded, assisted, reference).
+    week_source: Option<crate::receiver::WeekSource>,
     ttff_s: Option<f64>,
+    /// Why no fix came, when none did.
+    no_fix_reason: Option<String>,
     fixes: usize,
     fixes_raw: usize,
     solution: SolutionKind,
@@ -521,6 +531,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     let cfg = ReceiverConfig {
         prns: prns.clone(),
         obs_interval_ms: args.obs_interval_ms,
+        max_channels: args.max_channels,
         pvt: Some(pvt.clone()),
         smoothing,
         ..ReceiverConfig::new(reference_week)
@@ -671,6 +682,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             obs_interval_ms: args.obs_interval_ms,
             smoothing_s: args.smoothing_s,
             reference_week,
+            max_channels: args.max_channels,
             pvt,
         },
         satellites: SatellitesSummary {
@@ -687,7 +699,9 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             tracked: report.channels.clone(),
         },
         epochs: report.epochs,
+        week_source: report.week_source,
         ttff_s: report.ttff_s,
+        no_fix_reason: report.no_fix_reason.clone(),
         fixes: primary_fixes.len(),
         fixes_raw: raw.len(),
         solution: primary,
@@ -781,6 +795,11 @@ fn draw_plots(
 }
 
 /// Print the human summary of a run on stderr.
+/// A mean C/N0 for people: the value, or why there is none.
+pub fn cn0_text(cn0_dbhz: Option<f64>) -> String {
+    cn0_dbhz.map_or("C/N0 not measurable".into(), |v| format!("{v:.1} dB-Hz"))
+}
+
 pub fn print_human(summary: &ProcessSummary) {
     let s = summary;
     eprintln!(
@@ -793,26 +812,45 @@ pub fn print_human(summary: &ProcessSummary) {
         .satellites
         .tracked
         .iter()
-        .map(|c| {
-            format!(
-                "G{:02} {}",
-                c.prn,
-                c.cn0_dbhz_mean
-                    .map_or("-".into(), |v| format!("{v:.1} dB-Hz"))
-            )
-        })
+        .filter(|c| c.status == SatStatus::Tracked)
+        .map(|c| format!("G{:02} {}", c.prn, cn0_text(c.cn0_dbhz_mean)))
         .collect();
     eprintln!(
-        "  satellites: {} acquired, tracked: {}",
+        "  satellites: {} found ({} at the start, {} later), tracked: {}",
+        s.satellites.tracked.len(),
         s.satellites.acquired.len(),
+        s.satellites.acquired_later.len(),
         tracked.join(", ")
     );
+    for c in s
+        .satellites
+        .tracked
+        .iter()
+        .filter(|c| c.status != SatStatus::Tracked)
+    {
+        eprintln!(
+            "    G{:02} (acquired at {:.1} dB-Hz, {:.1} s): {}",
+            c.prn,
+            c.acq_cn0_dbhz,
+            c.acquired_at_s,
+            c.status.describe()
+        );
+    }
     eprintln!(
         "  fixes: {} ({}), time to first fix: {}",
         s.fixes,
         s.solution.as_str(),
         s.ttff_s.map_or("none".into(), |t| format!("{t:.1} s"))
     );
+    if let Some(r) = &s.no_fix_reason {
+        eprintln!("  no fix: {r}");
+    }
+    if s.week_source == Some(crate::receiver::WeekSource::Reference) {
+        eprintln!(
+            "  warning: no subframe 1 decoded: time tags carry the reference week {} (--ref-week)",
+            s.config.reference_week
+        );
+    }
     if let Some(p) = &s.position {
         eprintln!(
             "  last position: {:.7} deg, {:.7} deg, {:.2} m",

@@ -8,7 +8,7 @@
 //! `--obs-interval-ms`, once a TOW is decoded), with `--plot` `DIR/track_GNN.png` (C/N0, Doppler,
 //! discriminators, prompt I/Q); stdout with `--json`: `{"elapsed_s", "signal_s", "channels":
 //! [{"prn", "locked_s", "cn0_dbhz_mean", "bit_sync", "subframes_decoded", "parity_failures",
-//! "ephemeris"}]}`. Units: s, Hz, chips, cycles, dB-Hz.
+//! "ephemeris", "status"}]}` (every satellite found, with its own figures and what happened to it). Units: s, Hz, chips, cycles, dB-Hz.
 //! References: Kaplan & Hegarty, 3rd ed., chapter 8; IS-GPS-200 20.3 (LNAV).
 //!
 //! The processing is [`crate::receiver::run`] with the PVT off (one code path for acquisition,
@@ -20,12 +20,13 @@ use crate::cli::{print_json, CliError, Outcome};
 use crate::io::SampleSource;
 use crate::navdata::lnav::NavEvent;
 use crate::observables::ObservationEpoch;
-use crate::receiver::{self, ReceiverConfig, ReceiverSink};
+use crate::receiver::{self, ReceiverConfig, ReceiverSink, SatStatus};
 use crate::report::plot::{draw_line_plot, LinePlot, Series, PALETTE};
 use crate::signal::Prn;
 use crate::tracking::{ChannelOutput, TrackingEpoch};
 use clap::Args;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -80,7 +81,10 @@ pub struct ChannelSummary {
     pub prn: u8,
     /// Time with phase lock, s.
     pub locked_s: f64,
+    /// Mean reported C/N0 (None: not measurable).
     pub cn0_dbhz_mean: Option<f64>,
+    /// What the receiver did with the satellite.
+    pub status: SatStatus,
     pub bit_sync: bool,
     pub subframes_decoded: u64,
     pub parity_failures: u64,
@@ -154,64 +158,44 @@ struct PlotData {
     iq: Vec<(f64, f64)>,
 }
 
-/// The per-channel outputs of `track`, filled as `receiver::run` streams its events.
+/// The per-satellite outputs of `track`, filled as `receiver::run` streams its events (keyed
+/// by PRN: a channel slot can serve several satellites in turn).
 struct TrackSink<'a> {
     fs_hz: f64,
     out: &'a Path,
     plot: bool,
-    csv: Vec<Option<std::io::BufWriter<std::fs::File>>>,
+    csv: BTreeMap<u8, std::io::BufWriter<std::fs::File>>,
     nav: Vec<NavRecord>,
     epochs: Vec<ObservationEpoch>,
-    locked_s: Vec<f64>,
-    cn0_sum: Vec<(f64, usize)>,
-    plots: Vec<PlotData>,
+    plots: BTreeMap<u8, PlotData>,
     io_error: Option<TrackError>,
 }
 
 impl TrackSink<'_> {
-    fn channel(&mut self, k: usize, prn: Prn) -> Result<(), TrackError> {
-        while self.csv.len() <= k {
-            self.csv.push(None);
-            self.locked_s.push(0.0);
-            self.cn0_sum.push((0.0, 0));
-            self.plots.push(PlotData {
-                cn0: vec![],
-                doppler: vec![],
-                pll: vec![],
-                dll: vec![],
-                iq: vec![],
-            });
-        }
-        if self.csv[k].is_none() {
+    fn channel(&mut self, prn: Prn) -> Result<(), TrackError> {
+        if !self.csv.contains_key(&prn.0) {
             let path = self.out.join(csv_name(prn));
             let f = std::fs::File::create(&path).map_err(write_err(&path))?;
             let mut w = std::io::BufWriter::new(f);
             writeln!(w, "{CSV_HEADER}").map_err(write_err(&path))?;
-            self.csv[k] = Some(w);
+            self.csv.insert(prn.0, w);
         }
         Ok(())
     }
 }
 
 impl ReceiverSink for TrackSink<'_> {
-    fn tracking(&mut self, k: usize, prn: Prn, out: &ChannelOutput, frame_sync: bool) {
+    fn tracking(&mut self, _k: usize, prn: Prn, out: &ChannelOutput, frame_sync: bool) {
         if self.io_error.is_some() {
             return;
         }
-        if let Err(e) = self.channel(k, prn) {
+        if let Err(e) = self.channel(prn) {
             self.io_error = Some(e);
             return;
         }
         let fs = self.fs_hz;
         for e in &out.epochs {
-            if e.phase_lock {
-                self.locked_s[k] += e.samples as f64 / fs;
-            }
-            if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
-                self.cn0_sum[k].0 += c;
-                self.cn0_sum[k].1 += 1;
-            }
-            if let Some(w) = self.csv[k].as_mut() {
+            if let Some(w) = self.csv.get_mut(&prn.0) {
                 if let Err(err) = writeln!(w, "{}", csv_row(e, fs, frame_sync)) {
                     self.io_error = Some(TrackError::Write {
                         path: self.out.join(csv_name(prn)),
@@ -222,8 +206,14 @@ impl ReceiverSink for TrackSink<'_> {
             }
             if self.plot {
                 let t = e.start.0 as f64 / fs;
-                let p = &mut self.plots[k];
-                if let Some(c) = e.cn0_dbhz.or(e.cn0_noise_ref_dbhz) {
+                let p = self.plots.entry(prn.0).or_insert_with(|| PlotData {
+                    cn0: vec![],
+                    doppler: vec![],
+                    pll: vec![],
+                    dll: vec![],
+                    iq: vec![],
+                });
+                if let Some(c) = e.cn0_dbhz {
                     p.cn0.push((t, c));
                 }
                 p.doppler.push((t, e.carrier_freq_hz));
@@ -276,12 +266,10 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
         fs_hz: fs,
         out: &args.out,
         plot: args.plot,
-        csv: Vec::new(),
+        csv: BTreeMap::new(),
         nav: Vec::new(),
         epochs: Vec::new(),
-        locked_s: Vec::new(),
-        cn0_sum: Vec::new(),
-        plots: Vec::new(),
+        plots: BTreeMap::new(),
         io_error: None,
     };
     let report = receiver::run(&mut src, &cfg, None, &mut sink)?;
@@ -296,7 +284,7 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
             .collect::<Vec<_>>()
             .join(", ")
     );
-    if report.acquired.is_empty() {
+    if report.channels.is_empty() {
         if args.json {
             print_json(&TrackSummary {
                 elapsed_s: t0.elapsed().as_secs_f64(),
@@ -309,11 +297,12 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
     if let Some(e) = sink.io_error.take() {
         return Err(e.into());
     }
-    for (k, a) in report.acquired.iter().enumerate() {
+    for c in report.channels.iter().filter(|c| c.acquisitions > 0) {
         // A channel that never produced output still gets its (header-only) CSV.
-        sink.channel(k, a.prn)?;
-        if let Some(w) = sink.csv[k].as_mut() {
-            let path = args.out.join(csv_name(a.prn));
+        let prn = Prn(c.prn);
+        sink.channel(prn)?;
+        if let Some(w) = sink.csv.get_mut(&c.prn) {
+            let path = args.out.join(csv_name(prn));
             w.flush().map_err(write_err(&path))?;
         }
     }
@@ -324,35 +313,36 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
     let s = serde_json::to_string_pretty(&sink.nav)?;
     std::fs::write(&nav_path, s).map_err(write_err(&nav_path))?;
     if args.plot {
-        for (p, a) in sink.plots.iter().zip(&report.acquired) {
-            draw_channel_plots(&args.out, a.prn, p)?;
+        for (&prn, p) in &sink.plots {
+            draw_channel_plots(&args.out, Prn(prn), p)?;
         }
     }
+    // Each satellite's own figures, from the receiver's per-satellite report.
     let summary = TrackSummary {
         elapsed_s: t0.elapsed().as_secs_f64(),
         signal_s: report.signal_s,
         channels: report
             .channels
             .iter()
-            .enumerate()
-            .map(|(k, c)| ChannelSummary {
+            .map(|c| ChannelSummary {
                 prn: c.prn,
-                locked_s: sink.locked_s[k],
-                cn0_dbhz_mean: (sink.cn0_sum[k].1 > 0)
-                    .then(|| sink.cn0_sum[k].0 / sink.cn0_sum[k].1 as f64),
+                locked_s: c.tracked_s,
+                cn0_dbhz_mean: c.cn0_dbhz_mean,
                 bit_sync: c.bit_sync,
                 subframes_decoded: c.subframes_decoded,
                 parity_failures: c.parity_failures,
                 ephemeris: c.ephemeris,
+                status: c.status,
             })
             .collect(),
     };
     for c in &summary.channels {
         eprintln!(
-            "G{:02}: locked {:.2} s, C/N0 {}, bit sync {}, subframes {}, parity failures {}, ephemeris {}",
+            "G{:02}: {}; locked {:.2} s, {}, bit sync {}, subframes {}, parity failures {}, ephemeris {}",
             c.prn,
+            c.status.describe(),
             c.locked_s,
-            c.cn0_dbhz_mean.map(|v| format!("{v:.1} dB-Hz")).unwrap_or("-".into()),
+            crate::cli::process::cn0_text(c.cn0_dbhz_mean),
             c.bit_sync,
             c.subframes_decoded,
             c.parity_failures,

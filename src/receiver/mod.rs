@@ -75,6 +75,8 @@ pub const QUICK_ANCHOR_MAX_SPREAD_S: f64 = 0.03;
 const QUICK_BITS: usize = 2 + 2 * WORD_BITS;
 /// Seconds per GPS week (IS-GPS-200 20.3.3.2: TOW counts 0..100799 of 6 s).
 const SECONDS_PER_WEEK: f64 = 604_800.0;
+/// Default of [`ReceiverConfig::max_channels`].
+pub const DEFAULT_MAX_CHANNELS: usize = 12;
 /// Observation epochs held back while the GPS week is unknown (5 min at 10 Hz); past that
 /// they go out labelled with the reference week.
 pub const MAX_HELD_EPOCHS: usize = 3000;
@@ -184,7 +186,9 @@ pub struct ReceiverConfig {
     pub prns: Vec<Prn>,
     /// Cold-start acquisition.
     pub acquisition: AcqConfig,
-    /// Most satellites tracked at once (the strongest acquisitions win). Default 12.
+    /// Most satellites tracked at once: healthy satellites first (health from the assisting
+    /// file or the decoded subframe 1), then the strongest; a known-unhealthy satellite keeps
+    /// a channel only while no healthy one needs it. Default [`DEFAULT_MAX_CHANNELS`].
     pub max_channels: usize,
     /// Observation epoch interval, ms (all channels at the same sample). Default 100.
     pub obs_interval_ms: u32,
@@ -213,7 +217,7 @@ impl ReceiverConfig {
         ReceiverConfig {
             prns: Prn::all().collect(),
             acquisition: AcqConfig::default(),
-            max_channels: 12,
+            max_channels: DEFAULT_MAX_CHANNELS,
             obs_interval_ms: 100,
             block_ms: 20,
             search_interval_ms: 5000,

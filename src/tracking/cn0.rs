@@ -3,20 +3,29 @@
 //!
 //! Inputs: prompt correlation sums of `t_s` seconds each (complex); for NWPR, groups of `m`
 //! consecutive prompts that share one data bit (aligned by bit sync). Outputs: C/N0 in dB-Hz
-//! once a window is complete. References: Van Dierendonck in Parkinson & Spilker (1996),
+//! once a window is complete; NWPR and M2M4 (the reported estimates) give nothing for a
+//! window whose estimate is undefined (no noise left to measure, as in a noise-free input, or
+//! no signal: at or below 0 dB-Hz), never a negative or floor value. References: Van Dierendonck in Parkinson & Spilker (1996),
 //! vol. I ch. 8 (NWPR: C/N0 = 10 log10((mu - 1) / (M - mu) / T)); Pauluzzi & Beaulieu,
 //! IEEE Trans. Commun. 48(10) 2000 (M2M4: Pd = sqrt(2 M2^2 - M4), Pn = M2 - Pd, for complex
 //! signals in complex Gaussian noise); Kaplan & Hegarty, 3rd ed., section 8.9.
 
 use num_complex::Complex64;
 
-/// dB of a power ratio, with a floor of -30 dB for non-positive ratios.
+/// dB of a power ratio, with a floor of -30 dB for non-positive ratios (the noise-reference
+/// estimator's signal-present test reads the floor as "absent").
 fn db(x: f64) -> f64 {
     if x > 1e-3 {
         10.0 * x.log10()
     } else {
         -30.0
     }
+}
+
+/// A reported C/N0 estimate, dB-Hz: `None` (not measurable) unless the estimated ratio is
+/// above 1 Hz (0 dB-Hz) and finite, so no reported estimate is negative or a floor value.
+fn reported_db(x: f64) -> Option<f64> {
+    (x.is_finite() && x > 1.0).then(|| 10.0 * x.log10())
 }
 
 /// NWPR estimator over `k` groups of `m` prompts.
@@ -86,7 +95,11 @@ impl Nwpr {
         self.ratio_sum = 0.0;
         self.groups = 0;
         let m = self.m as f64;
-        Some(db((mu - 1.0) / (m - mu).max(1e-9) / self.t_s))
+        // mu >= m: no noise left to measure (a noise-free input); mu <= 1: no signal.
+        if mu >= m {
+            return None;
+        }
+        reported_db((mu - 1.0) / (m - mu) / self.t_s)
     }
 }
 
@@ -128,10 +141,11 @@ impl M2m4 {
         self.count = 0;
         let pd = (2.0 * m2 * m2 - m4).max(0.0).sqrt();
         let pn = m2 - pd;
+        // No noise power left to measure (a noise-free input): the ratio is undefined.
         if pn <= 0.0 {
-            return Some(db(1e6 / self.t_s));
+            return None;
         }
-        Some(db(pd / pn / self.t_s))
+        reported_db(pd / pn / self.t_s)
     }
 }
 
