@@ -184,12 +184,22 @@ pub fn nominal_ephemerides(t: GpsTime) -> Vec<Ephemeris> {
         .collect()
 }
 
-/// The best healthy record of every PRN in `store` for time `t` (nearest toe within the fit
-/// interval), in PRN order.
+/// The record of every PRN in `store` for time `t`, in PRN order: the nearest toe within the
+/// fit interval (plus one minute, as `EphemerisStore::best`), whatever its health. An
+/// unhealthy satellite (e.g. health 63) is kept with its health, so the simulator broadcasts
+/// it as the real satellite did; a healthy record is preferred when both are in force.
 pub fn ephemerides_at(store: &EphemerisStore, t: GpsTime) -> Vec<Ephemeris> {
     store
         .prns()
-        .filter_map(|p| store.best(p, t).copied())
+        .filter_map(|p| {
+            store.best(p, t).copied().or_else(|| {
+                store
+                    .iter()
+                    .filter(|e| e.prn == p && e.tk_s(t).abs() <= e.fit_interval_s() / 2.0 + 60.0)
+                    .min_by(|a, b| a.tk_s(t).abs().total_cmp(&b.tk_s(t).abs()))
+                    .copied()
+            })
+        })
         .collect()
 }
 

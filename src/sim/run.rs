@@ -1,7 +1,8 @@
 //! Simulation orchestration: scenario -> constellation, geometry grids, IF blocks, truth.
 //!
 //! Inputs: a validated [`Scenario`]. Outputs: IF samples through a [`SampleSink`] per antenna
-//! (files via `io::SampleWriter`, or memory), [`Truth`], and a [`RunSummary`].
+//! (files via `io::SampleWriter`, or memory), [`Truth`], the broadcast navigation data
+//! ([`Simulation::broadcast_nav`], written as `nav.rnx`), and a [`RunSummary`].
 //! Units: seconds, Hz, metres.
 //!
 //! Time base: sample `n` of every file is taken at receiver-clock time `t_rx = n / fs` after
@@ -21,6 +22,7 @@
 //! 20.3.2 (data bit timing: bit edges on code epochs, subframes on 6 s of GPS time).
 
 use crate::frames::{Ecef, Position, Vector};
+use crate::io::rinex::nav::{write_nav, NavFile};
 use crate::navdata::{Ephemeris, IonoParams, UtcParams};
 use crate::signal::{ca_code, Prn, L1_WAVELENGTH_M};
 use crate::sim::clock::ReceiverClock;
@@ -42,6 +44,8 @@ use nalgebra::Vector3;
 use num_complex::Complex32;
 use rayon::prelude::*;
 
+/// Name of the navigation file `simulate_to_dir` writes beside the IF files.
+pub const NAV_FILE: &str = "nav.rnx";
 /// Blocks per parallel chunk (50 ms at the usual block length).
 const CHUNK_BLOCKS: usize = 50;
 /// Taps of the optional front-end filter (windowed sinc, Blackman window).
@@ -53,6 +57,9 @@ const VISIBILITY_CHECK_S: f64 = 10.0;
 const NAV_LEAD_S: f64 = 1.0;
 /// Subframe length, s (IS-GPS-200 20.3.2: 300 bits at 50 bit/s).
 const SUBFRAME_S: f64 = 6.0;
+/// SV health of `satellites.unhealthy` PRNs: all six bits set (IS-GPS-200 20.3.3.3.1.4: MSB
+/// "some or all LNAV data bad", 5 LSBs 11111 "more than one combination").
+pub const UNHEALTHY: u8 = 63;
 
 /// Why a simulation failed.
 #[derive(Debug, thiserror::Error)]
@@ -186,6 +193,8 @@ pub struct Simulation {
     pub nav_start: GpsTime,
     pub satellites: Vec<SatelliteModel>,
     pub receivers: Vec<ReceiverModel>,
+    /// Every ephemeris of the constellation (the almanac source), health applied.
+    pub constellation: Vec<Ephemeris>,
     /// Broadcast ionosphere coefficients (also when the ionosphere is switched off).
     pub iono: IonoParams,
     pub utc: UtcParams,
@@ -262,7 +271,7 @@ impl Simulation {
                     return Err(invalid(
                         "constellation.rinex",
                         format!(
-                            "{} has no healthy GPS ephemeris valid at week {} tow {:.0}",
+                            "{} has no GPS ephemeris valid at week {} tow {:.0}",
                             file.display(),
                             mid.week(),
                             mid.tow_s()
@@ -276,6 +285,16 @@ impl Simulation {
                 (ephs, nav.iono.unwrap_or(NOMINAL_IONO), utc)
             }
         };
+        let mut ephs = ephs;
+        for p in &scenario.satellites.unhealthy {
+            let Some(e) = ephs.iter_mut().find(|e| e.prn.0 == *p) else {
+                return Err(invalid(
+                    "satellites.unhealthy",
+                    format!("PRN {p} has no ephemeris in the constellation"),
+                ));
+            };
+            e.health = UNHEALTHY;
+        }
         let mut receivers = Vec::new();
         for (i, r) in scenario.receiver.iter().enumerate() {
             let trajectory = r
@@ -371,13 +390,19 @@ impl Simulation {
         for (eph, _) in candidates {
             let bits = match scenario.nav_data {
                 NavDataMode::Pilot => Vec::new(),
-                NavDataMode::Lnav => {
-                    navbits::lnav_bits(&eph, &all_ephs, &iono, &utc, nav_start, n_subframes)
-                        .map_err(|e| SimError::NavData {
-                            prn: eph.prn.0,
-                            reason: e.to_string(),
-                        })?
-                }
+                NavDataMode::Lnav => navbits::lnav_bits(
+                    &eph,
+                    &all_ephs,
+                    &iono,
+                    &utc,
+                    nav_start,
+                    n_subframes,
+                    scenario.subframes_4_5,
+                )
+                .map_err(|e| SimError::NavData {
+                    prn: eph.prn.0,
+                    reason: e.to_string(),
+                })?,
             };
             satellites.push(SatelliteModel {
                 faults: scenario
@@ -398,9 +423,50 @@ impl Simulation {
             nav_start,
             satellites,
             receivers,
+            constellation: all_ephs,
             iono,
             utc,
             tables: SynthTables::new(),
+        })
+    }
+
+    /// The navigation data the simulated signals carry, as a receiver decodes them (see
+    /// `navbits::broadcast_ephemeris`): one ephemeris per simulated satellite (each broadcasts
+    /// one issue for the whole run), in PRN order, and the subframe 4 page 18 ionosphere and
+    /// UTC parameters. This is what `nav.rnx` holds.
+    pub fn broadcast_nav(&self) -> Result<NavFile, SimError> {
+        let content = |eph: &Ephemeris| {
+            navbits::lnav_content(
+                eph,
+                &self.constellation,
+                &self.iono,
+                &self.utc,
+                self.nav_start,
+            )
+        };
+        let mut ephemerides = Vec::with_capacity(self.satellites.len());
+        for s in &self.satellites {
+            let e = navbits::broadcast_ephemeris(&content(&s.eph), self.nav_start).map_err(
+                |reason| SimError::NavData {
+                    prn: s.eph.prn.0,
+                    reason,
+                },
+            )?;
+            ephemerides.push(e);
+        }
+        let first = self.satellites[0].eph;
+        let (iono, utc) =
+            navbits::broadcast_iono_utc(&content(&first), self.nav_start).map_err(|reason| {
+                SimError::NavData {
+                    prn: first.prn.0,
+                    reason,
+                }
+            })?;
+        Ok(NavFile {
+            ephemerides,
+            iono: Some(iono),
+            utc: Some(utc),
+            leap_seconds: Some(utc.delta_t_ls_s),
         })
     }
 
@@ -663,6 +729,8 @@ struct BlockRenderer<'a> {
     sim: &'a Simulation,
     tracks: &'a [SatTrack],
     noise_key: u64,
+    /// Thermal noise on (scenario `output.noise`).
+    noise: bool,
     gain: f32,
     real: bool,
     /// Front-end filter taps (complex, centred on the IF), or empty.
@@ -678,8 +746,10 @@ impl<'a> BlockRenderer<'a> {
             None => Vec::new(),
             Some(b) => bandpass_taps(b, out.if_hz, fs, real),
         };
-        // Noise variance per component after the filter (1 without one).
-        let noise_var = if filter.is_empty() {
+        // Noise variance per component after the filter (1 without one, 0 with noise off).
+        let noise_var = if !out.noise {
+            0.0
+        } else if filter.is_empty() {
             1.0
         } else if real {
             filter.iter().map(|h| (h.re as f64).powi(2)).sum::<f64>()
@@ -698,18 +768,25 @@ impl<'a> BlockRenderer<'a> {
             })
             .sum();
         let rms = out.agc_rms.unwrap_or_else(|| sim.quantiser.default_rms());
-        let gain = (rms / (noise_var + signal_var).sqrt()) as f32;
+        let total_var = noise_var + signal_var;
+        // Nothing to scale (noise off and every satellite silent at the start): unit gain.
+        let gain = if total_var > 0.0 {
+            (rms / total_var.sqrt()) as f32
+        } else {
+            1.0
+        };
         BlockRenderer {
             sim,
             tracks,
             noise_key,
+            noise: out.noise,
             gain,
             real,
             filter,
         }
     }
 
-    /// Signal plus noise (unquantised) for samples `first .. first + out.len()` (`first` may
+    /// Signal plus noise (or the signal alone with noise off; unquantised) for samples `first .. first + out.len()` (`first` may
     /// be negative for the filter's history).
     fn raw(&self, first: i64, out: &mut [Complex32]) {
         out.fill(Complex32::new(0.0, 0.0));
@@ -744,9 +821,11 @@ impl<'a> BlockRenderer<'a> {
                 a = b;
             }
         }
-        let noise_first = first.rem_euclid(1 << 62) as u64;
-        sim.tables
-            .add_noise(self.noise_key, noise_first, self.real, out);
+        if self.noise {
+            let noise_first = first.rem_euclid(1 << 62) as u64;
+            sim.tables
+                .add_noise(self.noise_key, noise_first, self.real, out);
+        }
     }
 
     /// Add satellite `s` (amplitude `amp`, code delayed by `fault_m`) to `out`, whose first
@@ -886,7 +965,8 @@ impl SampleSink for FileSink {
 
 /// Run `scenario` and write every output into `out_dir` (created if missing): one IF file and
 /// `.sigmf-meta` per antenna (`<receiver>.<format>`, or `<receiver>_<antenna>.<format>` for
-/// several antennas), `<stem>_sats.csv` per antenna, `<receiver>_truth.csv` per receiver,
+/// several antennas), `nav.rnx` (RINEX 3 navigation: [`Simulation::broadcast_nav`], written by
+/// the same `io::rinex::nav::write_nav` as `process` uses), `<stem>_sats.csv` per antenna, `<receiver>_truth.csv` per receiver,
 /// `<receiver>_imu.csv` and `<receiver>_imu_ideal.csv` for receivers with an IMU, and
 /// `scenario.toml` (the scenario text as given, or the built-in one serialised).
 /// `progress(done, total)` counts samples over all antennas.
@@ -910,6 +990,9 @@ pub fn simulate_to_dir(
     };
     std::fs::write(&copy, text).map_err(|e| out_err(&copy, &e))?;
     files.push(copy.display().to_string());
+    let nav_path = out_dir.join(NAV_FILE);
+    write_nav(&nav_path, &sim.broadcast_nav()?).map_err(|e| out_err(&nav_path, &e))?;
+    files.push(nav_path.display().to_string());
     let out = &scenario.output;
     let antennas = sim.antennas();
     let total = sim.total_samples() * antennas.len() as u64;

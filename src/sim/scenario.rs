@@ -15,6 +15,8 @@
 //! duration_s = 40.0               # length of the IF file(s), s (0 < d <= 86400)
 //! seed = 1                        # noise, clock and IMU random streams (same seed: same bytes)
 //! nav_data = "lnav"               # "lnav" (subframes 1-5) or "pilot" (no data bits)
+//! subframes_4_5 = "full"          # "full" (almanac, iono/UTC pages) or "empty": words 3-10
+//!                                 # of subframes 4 and 5 all zero, as gps-sdr-sim writes them
 //!
 //! [start]                         # the receiver-clock reading of the first sample
 //! week = 2190                     # full GPS week ...
@@ -29,6 +31,7 @@
 //! bits = 8                        # optional: quantiser bits (<= the format's width)
 //! agc_rms = 25.0                  # optional: RMS per component before quantisation, format units
 //! lowpass_hz = 2.0e6              # optional: front-end low-pass one-sided bandwidth, Hz
+//! noise = true                    # false: no thermal noise, the AGC scales the signal sum
 //!
 //! [constellation]
 //! source = "nominal"              # 24-slot SPS PS constellation, or "rinex"
@@ -39,6 +42,7 @@
 //! elevation_mask_deg = 5.0        # all satellites above this elevation at some time ...
 //! # prns = [1, 5, 10]             # ... or exactly these
 //! # max_count = 10                # keep the highest ones
+//! # unhealthy = [7]               # broadcast SV health 63 for these (signals still sent)
 //!
 //! [cn0]
 //! dbhz = 45.0                     # fixed C/N0 ...
@@ -157,6 +161,11 @@ pub struct OutputConfig {
     /// Front-end low-pass filter one-sided bandwidth, Hz (absent: no filter, white noise).
     #[serde(default)]
     pub lowpass_hz: Option<f64>,
+    /// Thermal noise on (default). `false`: the samples are the sum of the signals alone, and
+    /// the AGC scales that sum to `agc_rms` (C/N0 then sets only the satellites' relative
+    /// amplitudes).
+    #[serde(default = "default_true")]
+    pub noise: bool,
 }
 
 /// Where the satellites come from.
@@ -193,6 +202,11 @@ pub struct SatelliteSelection {
     /// Keep at most this many, the highest at the start.
     #[serde(default)]
     pub max_count: Option<usize>,
+    /// PRNs broadcast as unhealthy: SV health 63 in subframe 1, in their almanac pages and in
+    /// `nav.rnx`; their signals are still transmitted. (A RINEX constellation keeps the health
+    /// of its records in any case.)
+    #[serde(default)]
+    pub unhealthy: Vec<u8>,
 }
 
 fn default_mask_deg() -> f64 {
@@ -205,6 +219,7 @@ impl Default for SatelliteSelection {
             elevation_mask_deg: default_mask_deg(),
             prns: None,
             max_count: None,
+            unhealthy: Vec::new(),
         }
     }
 }
@@ -340,6 +355,20 @@ pub enum NavDataMode {
     Pilot,
 }
 
+/// What words 3-10 of subframes 4 and 5 carry.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Subframes45 {
+    /// Almanac pages, subframe 4 page 18 (ionosphere, UTC), page 25 (IS-GPS-200 20.3.3.5).
+    #[default]
+    Full,
+    /// All-zero data bits in words 3-10, TLM and HOW as usual, as the simulator gps-sdr-sim
+    /// writes them. The HOW's solved bits 23-24 end word 2 in D29 = D30 = 0, so words 3-10
+    /// (parity IS-GPS-200 20.3.5.2 of zero data after D29* = D30* = 0) are all zero: no bit
+    /// transitions from word 3 of subframe 4 to the end of subframe 5.
+    Empty,
+}
+
 /// A satellite-side code anomaly: the code of `prn` is delayed by `pseudorange_step_m` from
 /// receiver time `start_s` (for `duration_s`, or to the end). Only the code (pseudorange and
 /// code phase) moves; the carrier phase and Doppler are untouched, as for a satellite code
@@ -452,6 +481,9 @@ pub struct Scenario {
     pub seed: u64,
     #[serde(default)]
     pub nav_data: NavDataMode,
+    /// Content of subframes 4 and 5 with `nav_data = "lnav"` (default "full").
+    #[serde(default)]
+    pub subframes_4_5: Subframes45,
     pub start: StartConfig,
     pub output: OutputConfig,
     #[serde(default)]
@@ -669,6 +701,7 @@ impl Scenario {
             }
             check_prns("satellites.prns", p)?;
         }
+        check_prns("satellites.unhealthy", &sel.unhealthy)?;
         if sel.max_count == Some(0) {
             return Err(self.invalid("satellites.max_count", "expected at least 1"));
         }
@@ -803,6 +836,7 @@ impl Scenario {
             duration_s: 40.0,
             seed: 1,
             nav_data: NavDataMode::Lnav,
+            subframes_4_5: Subframes45::Full,
             start: StartConfig {
                 week: Some(2190),
                 tow_s: Some(518_760.0),
@@ -816,6 +850,7 @@ impl Scenario {
                 bits: None,
                 agc_rms: None,
                 lowpass_hz: None,
+                noise: true,
             },
             constellation: ConstellationConfig::default(),
             satellites: SatelliteSelection::default(),
