@@ -27,6 +27,9 @@ fn shipped_scenarios_build() {
         "rtk_baseline",
         "dual_antenna",
         "static12",
+        "coldstart",
+        "coldstart_moving",
+        "channels13",
     ];
     for name in names {
         let path = scenarios_dir().join(format!("{name}.toml"));
