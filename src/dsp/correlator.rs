@@ -284,6 +284,14 @@ impl Correlator {
         }
         self.coherent = periods;
         self.align = align;
+        // An integration not begun yet (the usual case: the loops change the integration right
+        // after one ends) is re-planned to end at the new alignment, so the periods up to the
+        // first aligned edge form a complete (shorter) integration rather than a partial one
+        // whose prompts the channel would drop (losing a data bit at every switch).
+        if self.acc.samples == 0 && self.acc.complete {
+            self.acc.expected = self.expected_periods();
+            self.plan_half();
+        }
         Ok(())
     }
 

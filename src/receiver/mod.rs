@@ -80,10 +80,16 @@ pub const DEFAULT_MAX_CHANNELS: usize = 12;
 /// Observation epochs held back while the GPS week is unknown (5 min at 10 Hz); past that
 /// they go out labelled with the reference week.
 pub const MAX_HELD_EPOCHS: usize = 3000;
-/// A channel is checked this long after it starts, s: dropped if it has no bit sync (a strong
-/// acquisition, at or above [`BIT_SYNC_STRONG_CN0_DBHZ`]) or tracks more than
-/// [`DROP_BELOW_ACQ_DB`] below its acquisition C/N0.
+/// A channel is checked this long after it starts, s: dropped if it has no bit sync although
+/// its prompts changed sign at least [`NO_BIT_SYNC_MIN_TRANSITIONS`] times (a strong
+/// acquisition, at or above [`BIT_SYNC_STRONG_CN0_DBHZ`]), or tracks more than
+/// [`DROP_BELOW_ACQ_DB`] below its acquisition C/N0. A channel whose prompts have not changed
+/// sign yet is kept (the data may hold no transitions: empty subframe 4/5 words, or a data-less
+/// signal) and checked again as the transitions come.
 pub const CHANNEL_CHECK_S: f64 = 2.0;
+/// Sign changes without a consistent bit edge that mark a false or cross-correlation
+/// detection (a real 45 dB-Hz signal decides after about 10; noise alone adds almost none).
+pub const NO_BIT_SYNC_MIN_TRANSITIONS: u32 = 40;
 /// Acquisitions at or above this C/N0 must reach bit sync within [`CHANNEL_CHECK_S`], dB-Hz;
 /// weaker ones get [`WEAK_BIT_SYNC_DEADLINE_S`] (the histogram needs up to about 4 s at 30
 /// dB-Hz, see `tracking::bitsync`).
@@ -352,12 +358,15 @@ pub enum SatStatus {
     NoFreeChannel,
     /// A cross-correlation image of a stronger satellite; no channel started.
     Image { of_prn: u8 },
-    /// Started, then dropped: no bit sync within the deadline.
+    /// Started, then dropped: prompt sign changes without a consistent bit edge.
     NoBitSync,
     /// Started, then dropped: tracking far below its acquisition C/N0.
     WeakerThanAcquired,
     /// Its channel was given to a healthy satellite.
     ReleasedForHealthy,
+    /// Found too close to the end of the run for the start check, with no bit sync: not
+    /// confirmed as a real signal.
+    Unconfirmed,
 }
 
 impl SatStatus {
@@ -371,7 +380,7 @@ impl SatStatus {
                 format!("rejected: cross-correlation image of G{of_prn:02}")
             }
             SatStatus::NoBitSync => format!(
-                "dropped: no bit sync within {CHANNEL_CHECK_S} s (a cross-correlation or false detection)"
+                "dropped: {NO_BIT_SYNC_MIN_TRANSITIONS} prompt sign changes but no bit sync (a cross-correlation or false detection)"
             ),
             SatStatus::WeakerThanAcquired => format!(
                 "dropped: tracked more than {DROP_BELOW_ACQ_DB} dB below its acquisition C/N0"
@@ -379,6 +388,9 @@ impl SatStatus {
             SatStatus::ReleasedForHealthy => {
                 "unhealthy: channel released for a healthy satellite".into()
             }
+            SatStatus::Unconfirmed => format!(
+                "unconfirmed: found less than {CHANNEL_CHECK_S} s before the end, no bit sync"
+            ),
         }
     }
 }
@@ -532,7 +544,7 @@ pub fn run(
         })
         .collect();
     // Cross-correlation images of the stronger detections get no channel.
-    let (mut acquired, images) = reject_images(fs, found, &[]);
+    let (mut acquired, images) = reject_images(fs, &head[..n.min(head.len())], found, &[]);
     // Healthy satellites first (health known from the assisting file), then the strongest.
     let assist_store = assist.map(NavFile::store).unwrap_or_default();
     let unhealthy = |p: Prn| store_health(&assist_store, p).is_some_and(|h| h != 0);
@@ -697,6 +709,9 @@ pub fn run(
         std::mem::swap(&mut buf, &mut next_buf);
     }
     for (k, slot) in slots.iter().enumerate() {
+        if is_active(&slot.channel) && !slot.checked && slot.channel.bit_residue().is_none() {
+            st.set_status(k, SatStatus::Unconfirmed);
+        }
         st.retire(k, &slot.channel);
     }
     st.release_held(WeekSource::Reference);
@@ -824,16 +839,12 @@ fn periodic_search(
         .iter()
         .filter_map(|s| known_signal(&s.channel, at))
         .collect();
-    let tracked: Vec<SignalAt> = slots
+    let tracked: Vec<SignalAt> = known
         .iter()
-        .filter_map(|s| {
-            let k = known_signal(&s.channel, at)?;
-            Some(SignalAt {
-                prn: k.prn,
-                code_offset_samples: k.code_offset_samples,
-                doppler_hz: k.doppler_hz,
-                cn0_dbhz: s.channel.cn0_dbhz()?,
-            })
+        .map(|k| SignalAt {
+            prn: k.prn,
+            code_offset_samples: k.code_offset_samples,
+            doppler_hz: k.doppler_hz,
         })
         .collect();
     let reqs: Vec<SearchRequest> = prns
@@ -846,7 +857,7 @@ fn periodic_search(
         .filter_map(|o| o.found())
         .copied()
         .collect();
-    let (mut found, images) = reject_images(src.fs_hz(), detections, &tracked);
+    let (mut found, images) = reject_images(src.fs_hz(), head, detections, &tracked);
     found.sort_by(|a, b| b.metric.total_cmp(&a.metric).then(a.prn.cmp(&b.prn)));
     // A healthy detection may take an unhealthy satellite's channel; an unhealthy one only a
     // free channel (its health is unknown until it is decoded, so it counts as healthy).
@@ -860,6 +871,7 @@ fn periodic_search(
 /// another image.
 fn reject_images(
     fs_hz: f64,
+    samples: &[Complex32],
     mut detections: Vec<AcqResult>,
     tracked: &[SignalAt],
 ) -> (Vec<AcqResult>, Vec<(AcqResult, Prn)>) {
@@ -868,13 +880,12 @@ fn reject_images(
         prn: a.prn,
         code_offset_samples: a.code_offset_samples,
         doppler_hz: a.doppler_hz,
-        cn0_dbhz: a.cn0_dbhz,
     };
     let mut emitters: Vec<SignalAt> = tracked.to_vec();
     let mut kept = Vec::new();
     let mut images = Vec::new();
     for d in detections {
-        match explaining_emitter(fs_hz, &at(&d), &emitters) {
+        match explaining_emitter(fs_hz, samples, &at(&d), &emitters) {
             Some(e) => images.push((d, e.prn)),
             None => {
                 emitters.push(at(&d));
@@ -1050,10 +1061,11 @@ impl State<'_> {
                 }
             }
             if drop.is_none() && age_s >= bit_sync_due {
-                if slot.channel.bit_residue().is_none() {
+                if slot.channel.bit_residue().is_some() {
+                    slot.checked = true;
+                } else if slot.channel.bit_sync_transitions() >= NO_BIT_SYNC_MIN_TRANSITIONS {
                     drop = Some(SatStatus::NoBitSync);
                 }
-                slot.checked = true;
             }
             if let Some(status) = drop {
                 slot.checked = true;

@@ -100,6 +100,11 @@ impl BitSync {
         self.result
     }
 
+    /// Sign changes counted so far (all bins).
+    pub fn transitions(&self) -> u32 {
+        self.bins.iter().sum()
+    }
+
     /// The decided bit-start residue.
     pub fn result(&self) -> Option<u32> {
         self.result

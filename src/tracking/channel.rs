@@ -502,6 +502,11 @@ impl TrackingChannel {
             && matches!(self.state, ChannelState::Tracking | ChannelState::BitSynced)
     }
 
+    /// Prompt sign changes the bit synchroniser has counted (data transitions and noise).
+    pub fn bit_sync_transitions(&self) -> u32 {
+        self.bitsync.transitions()
+    }
+
     /// Stop the channel for good (the receiver drops it: a cross-correlation image, a
     /// channel that never reached bit sync, or one released for a healthier satellite).
     pub fn stop(&mut self) {
