@@ -487,6 +487,45 @@ impl AcqOutcome {
     }
 }
 
+/// Which dwell a PRN's detection metric comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DwellKind {
+    /// The first dwell (the FFT surface): the decision of a single-dwell search.
+    First,
+    /// The verification dwell on fresh samples after the first dwell (multiple dwell).
+    Verification,
+}
+
+/// The detection test behind one PRN's outcome of the last search
+/// ([`Acquirer::detection_tests`]): which dwell decided, its length, the metric compared and
+/// the CFAR threshold it was compared with.
+///
+/// Single dwell: the first dwell's best peak against the threshold for the configured Pfa.
+/// Multiple dwell: the candidate that passed the verification (its verification metric), or,
+/// when none passed, the verified candidate that came closest (largest metric over its
+/// threshold); a search whose candidates could not be verified at all reports its first dwell.
+/// So `metric > threshold` for a found PRN and `metric <= threshold` for one not found, except
+/// for a detection rejected as a cross-correlation image (`image_of`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DetectionTest {
+    /// Satellite.
+    pub prn: Prn,
+    /// The dwell the metric comes from.
+    pub dwell: DwellKind,
+    /// Coherent time of that dwell, ms.
+    pub coherent_ms: u32,
+    /// Blocks of that dwell summed non-coherently.
+    pub noncoherent: u32,
+    /// Peak cell over the mean noise cell of that dwell (dimensionless).
+    pub metric: f64,
+    /// The CFAR threshold on `metric` for that dwell (dimensionless).
+    pub threshold: f64,
+    /// The metric passed, but the detection was taken for a cross-correlation image of this
+    /// much stronger satellite and reported as not found.
+    pub image_of: Option<Prn>,
+}
+
 /// Acquisition errors (bad configuration or input, never "not found").
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum AcqError {

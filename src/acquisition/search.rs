@@ -7,8 +7,8 @@
 
 use super::{
     code_offset_moved, detect, refine, verify, AcqConfig, AcqError, AcqOutcome, AcqResult,
-    BitTransitionMode, CancelledSignal, CodeWindow, DopplerWindow, KnownSignal, L1Signal,
-    SearchRequest,
+    BitTransitionMode, CancelledSignal, CodeWindow, DetectionTest, DopplerWindow, DwellKind,
+    KnownSignal, L1Signal, SearchRequest,
 };
 use crate::signal::{
     ca_code, other_l1ca_code, sample_code_into, CaCode, Prn, CA_CHIP_RATE_HZ, CA_CODE_LENGTH,
@@ -180,6 +180,8 @@ pub struct Acquirer {
     /// scratch (one code period).
     cands: Vec<Vec<SetPeak>>,
     cancelled: Vec<CancelledSignal>,
+    /// The detection test of each outcome of the last search, sorted by PRN.
+    tests: Vec<DetectionTest>,
     /// The strong SBAS and QZSS signals of the last search of their codes, and its first
     /// sample (they are searched again after [`INTERFERER_REFRESH_S`], or
     /// [`INTERFERER_IDLE_REFRESH_S`] if none was found, and predicted in between).
@@ -205,6 +207,13 @@ struct Verified {
     power: [f32; verify::LAGS],
     /// Mean noise cell of the verification dwell.
     noise_mean: f64,
+}
+
+/// The verification dwell of one request: the candidate that passed (if any) and the metric
+/// and threshold of the test that decided (the passing candidate, or the one that came closest).
+struct VerifyOutcome {
+    passed: Option<(SetPeak, Verified)>,
+    test: Option<(f64, f64)>,
 }
 
 /// Which part of a first dwell to compute: at most `max_blocks` blocks of each set, the rows
@@ -253,7 +262,7 @@ impl<'a> SampleView<'a> {
 
 /// After the first dwell: an outcome, or (multiple dwell) a verification still to run.
 enum Stage {
-    Done(AcqOutcome),
+    Done(AcqOutcome, DetectionTest),
     Pending(FirstDwell),
 }
 
@@ -280,17 +289,108 @@ struct SetPeak {
     set: usize,
 }
 
+/// The block layout of a search (sample offsets from its first sample), fixed by the sample
+/// rate and the configuration.
+struct Layout {
+    /// Coherent block length, samples.
+    n: usize,
+    /// First-dwell block starts and the block sets (`(first, end)` indices).
+    block_starts: Vec<usize>,
+    sets: Vec<(usize, usize)>,
+    /// Samples of the first dwell.
+    first_span: usize,
+    /// Verification blocks per set, lag spacing of the verified cells, nominal starts.
+    verify_k: usize,
+    lag_stride: usize,
+    verify_starts: Vec<usize>,
+    /// Samples one search reads.
+    span: usize,
+}
+
+/// The layout of a search at `fs_hz` with `cfg` (validated by the caller).
+fn layout(fs_hz: f64, cfg: &AcqConfig) -> Layout {
+    let coherent_ms = cfg.coherent_ms as usize;
+    let n = (fs_hz * (coherent_ms as f64 * CA_CODE_PERIOD_S)).round() as usize;
+    let k = cfg.noncoherent as usize;
+    let at_ms = |ms: f64| (ms * 1e-3 * fs_hz).round() as usize;
+    let (block_starts, sets): (Vec<usize>, Vec<(usize, usize)>) = match cfg.bit_mode {
+        BitTransitionMode::Contiguous => (
+            (0..k).map(|b| at_ms((b * coherent_ms) as f64)).collect(),
+            vec![(0, k)],
+        ),
+        BitTransitionMode::AlternateBlocks => (
+            (0..k)
+                .map(|b| at_ms(20.0 * b as f64))
+                .chain((0..k).map(|b| at_ms(20.0 * b as f64 + 10.0)))
+                .collect(),
+            vec![(0, k), (k, 2 * k)],
+        ),
+    };
+    let first_span = block_starts.iter().max().copied().unwrap_or(0) + n;
+    // Verification blocks after the first dwell, same layout (alternate sets keep their
+    // phase with respect to the 20 ms data bits); each is moved to the first code start
+    // at or after its nominal start, so it reads up to one code period further.
+    let verify_k = cfg.verify_noncoherent as usize;
+    let lag_stride = ((fs_hz / (4.0 * CA_CHIP_RATE_HZ)).round() as usize).max(1);
+    // Nominal starts `lag_stride + 1` late so that no verified window reads a sample of
+    // the first dwell.
+    let fresh = lag_stride + 1;
+    let verify_starts: Vec<usize> = match cfg.bit_mode {
+        BitTransitionMode::Contiguous => {
+            let v0_ms = (k * coherent_ms) as f64;
+            (0..verify_k)
+                .map(|b| at_ms(v0_ms + (b * coherent_ms) as f64) + fresh)
+                .collect()
+        }
+        BitTransitionMode::AlternateBlocks => (0..2)
+            .flat_map(|set| (0..verify_k).map(move |b| 20.0 * (k + b) as f64 + 10.0 * set as f64))
+            .map(|ms| at_ms(ms) + fresh)
+            .collect(),
+    };
+    let span = verify_starts
+        .iter()
+        .map(|&v| v + (fs_hz * CA_CODE_PERIOD_S).ceil() as usize + n + 2 * lag_stride + 2)
+        .max()
+        .unwrap_or(0)
+        .max(first_span);
+    Layout {
+        n,
+        block_starts,
+        sets,
+        first_span,
+        verify_k,
+        lag_stride,
+        verify_starts,
+        span,
+    }
+}
+
+/// Check a configuration and a sample rate as [`Acquirer::new`] does.
+fn check_rate_and_config(fs_hz: f64, cfg: &AcqConfig) -> Result<(), AcqError> {
+    cfg.validate()?;
+    if !(fs_hz.is_finite() && (CA_CHIP_RATE_HZ..=200e6).contains(&fs_hz)) {
+        return Err(AcqError::SampleRate { fs_hz });
+    }
+    Ok(())
+}
+
 impl Acquirer {
     /// Build the FFT plans, the conjugate code spectra of PRN 1-32, the residual wipe-off
     /// tables and the work buffers for samples at `fs_hz` (complex baseband).
     pub fn new(fs_hz: f64, cfg: &AcqConfig) -> Result<Acquirer, AcqError> {
-        cfg.validate()?;
-        if !(fs_hz.is_finite() && (CA_CHIP_RATE_HZ..=200e6).contains(&fs_hz)) {
-            return Err(AcqError::SampleRate { fs_hz });
-        }
+        check_rate_and_config(fs_hz, cfg)?;
         let coherent_ms = cfg.coherent_ms as usize;
         let t_nominal_s = coherent_ms as f64 * CA_CODE_PERIOD_S;
-        let n = (fs_hz * t_nominal_s).round() as usize;
+        let Layout {
+            n,
+            block_starts,
+            sets,
+            first_span,
+            verify_k,
+            lag_stride,
+            verify_starts,
+            span,
+        } = layout(fs_hz, cfg);
         let bin_hz = fs_hz / n as f64;
         let sub = match cfg.doppler_step_hz {
             None => 2,
@@ -352,50 +452,6 @@ impl Acquirer {
             }
         }
 
-        let k = cfg.noncoherent as usize;
-        let at_ms = |ms: f64| (ms * 1e-3 * fs_hz).round() as usize;
-        let (block_starts, sets): (Vec<usize>, Vec<(usize, usize)>) = match cfg.bit_mode {
-            BitTransitionMode::Contiguous => (
-                (0..k).map(|b| at_ms((b * coherent_ms) as f64)).collect(),
-                vec![(0, k)],
-            ),
-            BitTransitionMode::AlternateBlocks => (
-                (0..k)
-                    .map(|b| at_ms(20.0 * b as f64))
-                    .chain((0..k).map(|b| at_ms(20.0 * b as f64 + 10.0)))
-                    .collect(),
-                vec![(0, k), (k, 2 * k)],
-            ),
-        };
-        let first_span = block_starts.iter().max().copied().unwrap_or(0) + n;
-        // Verification blocks after the first dwell, same layout (alternate sets keep their
-        // phase with respect to the 20 ms data bits); each is moved to the first code start
-        // at or after its nominal start, so it reads up to one code period further.
-        let verify_k = cfg.verify_noncoherent as usize;
-        let lag_stride = ((fs_hz / (4.0 * CA_CHIP_RATE_HZ)).round() as usize).max(1);
-        // Nominal starts `lag_stride + 1` late so that no verified window reads a sample of
-        // the first dwell.
-        let fresh = lag_stride + 1;
-        let verify_starts: Vec<usize> = match cfg.bit_mode {
-            BitTransitionMode::Contiguous => {
-                let v0_ms = (k * coherent_ms) as f64;
-                (0..verify_k)
-                    .map(|b| at_ms(v0_ms + (b * coherent_ms) as f64) + fresh)
-                    .collect()
-            }
-            BitTransitionMode::AlternateBlocks => (0..2)
-                .flat_map(|set| {
-                    (0..verify_k).map(move |b| 20.0 * (k + b) as f64 + 10.0 * set as f64)
-                })
-                .map(|ms| at_ms(ms) + fresh)
-                .collect(),
-        };
-        let span = verify_starts
-            .iter()
-            .map(|&v| v + (fs_hz * CA_CODE_PERIOD_S).ceil() as usize + n + 2 * lag_stride + 2)
-            .max()
-            .unwrap_or(0)
-            .max(first_span);
         let mut replicas = vec![0.0f32; 32 * n];
         for (code, r) in codes.iter().zip(replicas.chunks_exact_mut(n)) {
             sample_code_into(code, fs_hz, 0.0, CA_CHIP_RATE_HZ, r);
@@ -461,6 +517,7 @@ impl Acquirer {
             powers: Powers::default(),
             cands: Vec::new(),
             cancelled: Vec::with_capacity(64),
+            tests: Vec::with_capacity(32),
             others: Vec::with_capacity(32),
             others_at: None,
             clean: vec![Complex32::new(0.0, 0.0); if verify_k > 0 { span - first_span } else { 0 }],
@@ -477,9 +534,23 @@ impl Acquirer {
         &self.cancelled
     }
 
+    /// The detection test behind each outcome of the last [`Acquirer::search_with_known`] (and
+    /// its wrappers), sorted by PRN like the outcomes: the dwell that decided, its metric and
+    /// the threshold it was compared with.
+    pub fn detection_tests(&self) -> &[DetectionTest] {
+        &self.tests
+    }
+
     /// Samples one search reads (from the first sample given).
     pub fn samples_needed(&self) -> usize {
         self.plan.span
+    }
+
+    /// Samples one search with `cfg` at `fs_hz` reads, without building the engine (to fit a
+    /// configuration to a short input before [`Acquirer::new`]); the same errors as `new`.
+    pub fn samples_needed_for(fs_hz: f64, cfg: &AcqConfig) -> Result<usize, AcqError> {
+        check_rate_and_config(fs_hz, cfg)?;
+        Ok(layout(fs_hz, cfg).span)
     }
     /// The Doppler grid step in use, Hz (`fs / (N·M)`).
     pub fn doppler_step_hz(&self) -> f64 {
@@ -594,7 +665,7 @@ impl Acquirer {
                             plan.first_dwell(spectra, &mut s, req, code, DwellShape::FULL, None);
                         if !verifying || plan.passes_first(&fd, STRONG_PFA) {
                             let out = plan.decide(raw, samples, at, req.prn, &fd, &mut s, powers);
-                            return Stage::Done(out.0);
+                            return Stage::Done(out.0, out.3);
                         }
                         cands.clear();
                         cands.extend_from_slice(&s.cands);
@@ -647,7 +718,7 @@ impl Acquirer {
                 stages
                     .iter()
                     .filter_map(|st| match st {
-                        Stage::Done(AcqOutcome::Found(r)) => Some(CancelledSignal {
+                        Stage::Done(AcqOutcome::Found(r), _) => Some(CancelledSignal {
                             signal: L1Signal::Gps(r.prn),
                             code_offset_samples: r.code_offset_samples,
                             doppler_hz: r.doppler_hz,
@@ -712,23 +783,26 @@ impl Acquirer {
                 };
             }
         }
-        let mut out: Vec<AcqOutcome> = stages
+        let mut decided: Vec<(AcqOutcome, DetectionTest)> = stages
             .into_par_iter()
             .zip(requests.par_iter())
             .zip(self.cands.par_iter())
             .map(|((stage, req), cands)| match stage {
-                Stage::Done(o) => o,
+                Stage::Done(o, t) => (o, t),
                 Stage::Pending(fd) => {
                     let mut s = lock_scratch(pool);
                     s.cands.clear();
                     s.cands.extend_from_slice(cands);
-                    plan.decide(view, samples, at, req.prn, &fd, &mut s, verify_powers)
-                        .0
+                    let d = plan.decide(view, samples, at, req.prn, &fd, &mut s, verify_powers);
+                    (d.0, d.3)
                 }
             })
             .collect();
-        out.sort_by_key(|o| o.prn());
-        reject_cross_correlations(&mut out);
+        decided.sort_by_key(|(o, _)| o.prn());
+        let (mut out, mut tests): (Vec<AcqOutcome>, Vec<DetectionTest>) =
+            decided.into_iter().unzip();
+        reject_cross_correlations(&mut out, &mut tests);
+        self.tests = tests;
         Ok(out)
     }
 
@@ -752,7 +826,7 @@ impl Acquirer {
             Some(&mut all),
         );
         let raw = SampleView { samples, start: 0 };
-        let (outcome, set, noise_mean) =
+        let (outcome, set, noise_mean, _) =
             self.plan
                 .decide(raw, samples, at, request.prn, &fd, &mut guard, self.powers);
         let (lo, hi) = self.plan.row_range(&request.doppler);
@@ -885,23 +959,25 @@ fn mean_power(x: &[Complex32]) -> f64 {
 /// detection at least [`XCORR_POWER_RATIO_DB`] weaker (in `metric − 1`, proportional to the
 /// signal power) within [`XCORR_DOPPLER_TOL_HZ`] of such an offset is rejected. With thermal
 /// noise this only matters above ~55 dB-Hz (simulated or noise-free signals).
-fn reject_cross_correlations(out: &mut [AcqOutcome]) {
+/// `tests` (the detection test of each outcome) get the stronger satellite in `image_of`.
+fn reject_cross_correlations(out: &mut [AcqOutcome], tests: &mut [DetectionTest]) {
     let strong: Vec<AcqResult> = out.iter().filter_map(|o| o.found().copied()).collect();
     let ratio = 10f64.powf(-XCORR_POWER_RATIO_DB / 10.0);
-    for o in out.iter_mut() {
+    for (o, t) in out.iter_mut().zip(tests.iter_mut()) {
         let AcqOutcome::Found(r) = *o else { continue };
-        let image = strong.iter().any(|s| {
+        let image = strong.iter().find(|s| {
             let df_khz = (r.doppler_hz - s.doppler_hz) / 1000.0;
             let off_line_hz = (df_khz - df_khz.round()).abs() * 1000.0;
             s.prn != r.prn
                 && (r.metric - 1.0) <= (s.metric - 1.0) * ratio
                 && off_line_hz <= XCORR_DOPPLER_TOL_HZ
         });
-        if image {
+        if let Some(s) = image {
             *o = AcqOutcome::NotFound {
                 prn: r.prn,
                 metric: r.metric,
             };
+            t.image_of = Some(s.prn);
         }
     }
 }
@@ -1217,7 +1293,7 @@ impl Plan {
 
     /// The outcome of one request after its first dwell: single dwell, the CFAR threshold on
     /// the first dwell; multiple dwell, the verification of `s.cands` on `view`. Returns the
-    /// outcome, the kept set and its noise mean.
+    /// outcome, the kept set, its noise mean and the detection test that decided.
     #[allow(clippy::too_many_arguments)]
     fn decide(
         &self,
@@ -1228,13 +1304,35 @@ impl Plan {
         fd: &FirstDwell,
         s: &mut Scratch,
         powers: Powers,
-    ) -> (AcqOutcome, usize, f64) {
-        let chosen = if self.verify_k > 0 {
-            self.verify_candidates(view, prn, s, powers)
-                .map(|(c, v)| (c, Some(v)))
+    ) -> (AcqOutcome, usize, f64, DetectionTest) {
+        let first_test = DetectionTest {
+            prn,
+            dwell: DwellKind::First,
+            coherent_ms: self.cfg.coherent_ms,
+            noncoherent: self.cfg.noncoherent,
+            metric: fd.peak.metric,
+            threshold: detect::metric_threshold(self.cfg.pfa, fd.cells, fd.peak.k_eff),
+            image_of: None,
+        };
+        let (chosen, test) = if self.verify_k > 0 {
+            let v = self.verify_candidates(view, prn, s, powers);
+            let test = match v.test {
+                Some((metric, threshold)) => DetectionTest {
+                    dwell: DwellKind::Verification,
+                    noncoherent: self.verify_k as u32,
+                    metric,
+                    threshold,
+                    ..first_test
+                },
+                None => first_test,
+            };
+            (v.passed.map(|(c, v)| (c, Some(v))), test)
         } else {
-            self.passes_first(fd, self.cfg.pfa)
-                .then_some((fd.peak, None))
+            (
+                self.passes_first(fd, self.cfg.pfa)
+                    .then_some((fd.peak, None)),
+                first_test,
+            )
         };
         match chosen {
             None => (
@@ -1244,6 +1342,7 @@ impl Plan {
                 },
                 fd.set,
                 fd.peak.noise_mean,
+                test,
             ),
             Some((c, v)) => {
                 let r = self.refine(samples, prn.0 as usize - 1, &c, v, &mut s.replica);
@@ -1256,7 +1355,7 @@ impl Plan {
                     metric: c.metric,
                     cn0_dbhz: r.cn0_dbhz,
                 };
-                (AcqOutcome::Found(result), c.set, c.noise_mean)
+                (AcqOutcome::Found(result), c.set, c.noise_mean, test)
             }
         }
     }
@@ -1273,7 +1372,7 @@ impl Plan {
         prn: Prn,
         s: &mut Scratch,
         powers: Powers,
-    ) -> Option<(SetPeak, Verified)> {
+    ) -> VerifyOutcome {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: AVX2 and FMA were detected at construction.
@@ -1291,7 +1390,7 @@ impl Plan {
         prn: Prn,
         s: &mut Scratch,
         powers: Powers,
-    ) -> Option<(SetPeak, Verified)> {
+    ) -> VerifyOutcome {
         self.verify_candidates_body(view, prn, s, powers)
     }
 
@@ -1302,7 +1401,7 @@ impl Plan {
         prn: Prn,
         s: &mut Scratch,
         powers: Powers,
-    ) -> Option<(SetPeak, Verified)> {
+    ) -> VerifyOutcome {
         let (n, stride) = (self.n, self.lag_stride);
         let k1 = self.cfg.noncoherent as f64;
         let k2 = self.verify_k as f64;
@@ -1317,6 +1416,8 @@ impl Plan {
         let period_ms = self.fs_hz * CA_CODE_PERIOD_S;
         let cands = std::mem::take(&mut s.cands);
         let mut found = None;
+        // The failed test that came closest: (metric, threshold).
+        let mut closest: Option<(f64, f64)> = None;
         for c in &cands {
             let noise = c.noise_mean * (k2 / k1) * power_ratio;
             if noise.is_nan() || noise <= 0.0 {
@@ -1358,18 +1459,31 @@ impl Plan {
                 .enumerate()
                 .map(|(h, r)| (h, r.iter().fold(0.0f32, |a, &b| a.max(b))))
                 .fold((0, 0.0f32), |a, b| if b.1 > a.1 { b } else { a });
-            if best as f64 / noise > threshold {
+            let metric = best as f64 / noise;
+            if metric > threshold {
                 let v = Verified {
                     offset_hz: verify::HYPOTHESES[h] * self.step_hz,
                     power: power[h],
                     noise_mean: noise,
                 };
-                found = Some((*c, v));
+                found = Some((*c, v, metric, threshold));
                 break;
+            }
+            if closest.map_or(true, |(m, t)| metric / threshold > m / t) {
+                closest = Some((metric, threshold));
             }
         }
         s.cands = cands;
-        found
+        match found {
+            Some((c, v, metric, threshold)) => VerifyOutcome {
+                passed: Some((c, v)),
+                test: Some((metric, threshold)),
+            },
+            None => VerifyOutcome {
+                passed: None,
+                test: closest,
+            },
+        }
     }
 
     /// Sub-sample code offset, residual Doppler, code-drift correction to the first sample,
