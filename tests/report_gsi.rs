@@ -15,7 +15,8 @@ use gnssrx::report::kml::KmlWriter;
 use gnssrx::report::nmea::{validate, NmeaWriter};
 use gnssrx::report::plot::PlotError;
 use gnssrx::report::pvt_plots::{
-    enu_errors, plot_cn0, plot_dop, plot_enu_errors, plot_horizontal_scatter, plot_sky,
+    cn0_series, enu_errors, plot_cn0, plot_dop, plot_enu_errors, plot_horizontal_scatter, plot_sky,
+    TimeAxis,
 };
 use gnssrx::testkit::shared_testdata;
 use report_fixtures::check_xml;
@@ -92,7 +93,8 @@ fn gsi_rover_outputs() {
     let positions: Vec<_> = sols.iter().map(|s| s.position).collect();
     let stats = accuracy(&positions, StatsReference::Position(reference), &[]).unwrap();
     let t0 = obs.epochs[0].t_rx;
-    let errors = enu_errors(&sols, &reference, t0);
+    let axis = TimeAxis::since(t0, "time since the first epoch, s");
+    let errors = enu_errors(&sols, &reference, &axis);
     plot_horizontal_scatter(
         &dir.join("horizontal.png"),
         &errors,
@@ -103,15 +105,21 @@ fn gsi_rover_outputs() {
     plot_enu_errors(
         &dir.join("enu_error.png"),
         &errors,
+        &axis,
         "GEONET 0759 SPP error (ENU)",
     )
     .unwrap();
     // The file holds C1 L1 L2 P2 only: no signal strength to plot, a typed error instead.
     assert!(matches!(
-        plot_cn0(&dir.join("cn0.png"), &epochs, t0, "GEONET 0759 C/N0"),
+        plot_cn0(
+            &dir.join("cn0.png"),
+            &cn0_series(&epochs, &axis),
+            &axis,
+            "GEONET 0759 C/N0"
+        ),
         Err(PlotError::NoData { .. })
     ));
     plot_sky(&dir.join("sky.png"), &sols, "GEONET 0759 sky plot").unwrap();
-    plot_dop(&dir.join("dop.png"), &sols, t0, "GEONET 0759 DOP").unwrap();
+    plot_dop(&dir.join("dop.png"), &sols, &axis, "GEONET 0759 DOP").unwrap();
     eprintln!("GSI report outputs in {}", dir.display());
 }

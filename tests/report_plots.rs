@@ -9,9 +9,10 @@ use gnssrx::pvt::stats::{accuracy, StatsReference};
 use gnssrx::pvt::PvtSolution;
 use gnssrx::report::plot::PlotError;
 use gnssrx::report::pvt_plots::{
-    enu_errors, plot_cn0, plot_dop, plot_enu_errors, plot_horizontal_scatter, plot_sky,
-    DOP_PLOT_SIZE_PX, SQUARE_PLOT_SIZE_PX, TIME_PLOT_SIZE_PX,
+    cn0_series, enu_errors, plot_cn0, plot_dop, plot_enu_errors, plot_horizontal_scatter, plot_sky,
+    Cn0Series, TimeAxis, DOP_PLOT_SIZE_PX, SQUARE_PLOT_SIZE_PX, TIME_PLOT_SIZE_PX,
 };
+use gnssrx::units::SampleIndex;
 use report_fixtures::{epoch_for, start, static_run};
 use std::path::{Path, PathBuf};
 
@@ -63,16 +64,23 @@ fn scatter_and_enu_error() {
     let r = reference.to_ecef();
     let positions: Vec<_> = sols.iter().map(|s| s.position).collect();
     let stats = accuracy(&positions, StatsReference::Position(r), &[]).unwrap();
-    let errors = enu_errors(&sols, &r, start());
+    let axis = TimeAxis::since(start(), "time since the first fix, s");
+    let errors = enu_errors(&sols, &r, &axis);
     assert_eq!(errors.len(), sols.len());
     let p = dir.join("horizontal.png");
     plot_horizontal_scatter(&p, &errors, &stats, "Horizontal error").unwrap();
     assert_png(&p, SQUARE_PLOT_SIZE_PX);
     let p = dir.join("enu_error.png");
-    plot_enu_errors(&p, &errors, "Position error against the reference (ENU)").unwrap();
+    plot_enu_errors(
+        &p,
+        &errors,
+        &axis,
+        "Position error against the reference (ENU)",
+    )
+    .unwrap();
     assert_png(&p, TIME_PLOT_SIZE_PX);
     assert!(matches!(
-        plot_enu_errors(&dir.join("empty.png"), &[], "x"),
+        plot_enu_errors(&dir.join("empty.png"), &[], &axis, "x"),
         Err(PlotError::NoData { .. })
     ));
 }
@@ -82,23 +90,66 @@ fn cn0_sky_and_dop() {
     let dir = temp_dir("sky");
     let (_, sols) = run();
     let epochs: Vec<_> = sols.iter().map(epoch_for).collect();
+    let axis = TimeAxis::since(start(), "time since the first fix, s");
     let p = dir.join("cn0.png");
-    plot_cn0(&p, &epochs, start(), "C/N0 per satellite").unwrap();
+    plot_cn0(&p, &cn0_series(&epochs, &axis), &axis, "C/N0 per satellite").unwrap();
     assert_png(&p, TIME_PLOT_SIZE_PX);
     let p = dir.join("sky.png");
     plot_sky(&p, &sols, "Sky plot").unwrap();
     assert_png(&p, SQUARE_PLOT_SIZE_PX);
     let refs: Vec<&PvtSolution> = sols.iter().collect();
     let p = dir.join("dop.png");
-    plot_dop(&p, &refs, start(), "Dilution of precision").unwrap();
+    plot_dop(&p, &refs, &axis, "Dilution of precision").unwrap();
     assert_png(&p, DOP_PLOT_SIZE_PX);
     assert!(matches!(
         plot_sky::<PvtSolution>(&dir.join("e.png"), &[], "x"),
         Err(PlotError::NoData { .. })
     ));
     assert!(matches!(
-        plot_cn0(&dir.join("e.png"), &[], start(), "x"),
+        plot_cn0(&dir.join("e.png"), &Cn0Series::new(), &axis, "x"),
         Err(PlotError::NoData { .. })
     ));
     println!("plots in {}", dir.display());
+}
+
+/// The same run as if it came from an IF file at 2 MHz whose first epoch is 100 s after the
+/// first sample: on the file axis the C/N0 series start at 100 s, the range is the whole file,
+/// and the plots are drawn.
+#[test]
+fn plots_on_the_file_axis() {
+    const FS_HZ: f64 = 2e6;
+    let dir = temp_dir("file-axis");
+    let (reference, sols) = run();
+    let epochs: Vec<_> = sols
+        .iter()
+        .map(|s| {
+            let mut e = epoch_for(s);
+            let x = 100.0 + s.t_rx.seconds_since(start());
+            e.sample = Some(SampleIndex((x * FS_HZ).round() as u64));
+            e
+        })
+        .collect();
+    let duration_s = 100.0 + 240.0 * 30.0 + 50.0;
+    let axis = TimeAxis::from_file_start(&epochs, FS_HZ, duration_s);
+    assert_eq!(axis.range_s, Some((0.0, duration_s)));
+    let cn0 = cn0_series(&epochs, &axis);
+    let first = cn0.values().map(|c| c[0].0).fold(f64::INFINITY, f64::min);
+    assert!((first - 100.0).abs() < 1e-6, "{first}");
+    let last = cn0
+        .values()
+        .map(|c| c.last().unwrap().0)
+        .fold(0.0, f64::max);
+    let want_last = 100.0 + sols.last().unwrap().t_rx.seconds_since(start());
+    assert!((last - want_last).abs() < 1e-6, "{last} vs {want_last}");
+    let errors = enu_errors(&sols, &reference.to_ecef(), &axis);
+    assert!((errors[0].t_s - 100.0).abs() < 1e-6);
+    let p = dir.join("cn0.png");
+    plot_cn0(&p, &cn0, &axis, "C/N0 per satellite").unwrap();
+    assert_png(&p, TIME_PLOT_SIZE_PX);
+    let p = dir.join("enu.png");
+    plot_enu_errors(&p, &errors, &axis, "ENU").unwrap();
+    assert_png(&p, TIME_PLOT_SIZE_PX);
+    let p = dir.join("dop.png");
+    plot_dop(&p, &sols, &axis, "DOP").unwrap();
+    assert_png(&p, DOP_PLOT_SIZE_PX);
 }

@@ -156,9 +156,13 @@ pub fn process_cpu_s() -> Option<f64> {
 }
 
 /// A series thinned to at most `cap` items: every `stride`-th item is kept; when the series
-/// is full every second item is dropped and the stride doubles.
+/// is full every second item is dropped and the stride doubles. The latest item is kept too
+/// (apart from the evenly spaced ones), so that a thinned series still reaches the end of the
+/// run.
 struct Decimated<T> {
     items: Vec<T>,
+    /// The latest item pushed, when it is not in `items`.
+    last: Option<T>,
     stride: u64,
     seen: u64,
     cap: usize,
@@ -168,6 +172,7 @@ impl<T> Decimated<T> {
     fn new(cap: usize) -> Decimated<T> {
         Decimated {
             items: Vec::new(),
+            last: None,
             stride: 1,
             seen: 0,
             cap: cap.max(2),
@@ -177,6 +182,7 @@ impl<T> Decimated<T> {
     fn push(&mut self, item: T) {
         if self.seen % self.stride == 0 {
             self.items.push(item);
+            self.last = None;
             if self.items.len() >= self.cap {
                 let mut k = 0usize;
                 self.items.retain(|_| {
@@ -185,10 +191,23 @@ impl<T> Decimated<T> {
                 });
                 self.stride *= 2;
             }
+        } else {
+            self.last = Some(item);
         }
         self.seen += 1;
     }
+
+    /// The kept items and the latest one, in push order.
+    fn into_vec(self) -> Vec<T> {
+        let mut v = self.items;
+        v.extend(self.last);
+        v
+    }
 }
+
+/// Tracking C/N0 per PRN for the C/N0 plot: (sample at the end of the integration, dB-Hz),
+/// thinned per PRN.
+type Cn0Track = std::collections::BTreeMap<u8, Decimated<(u64, f64)>>;
 
 /// What the statistics and plots need of one solution.
 #[derive(Debug, Clone, Copy)]
@@ -275,6 +294,8 @@ struct Collector {
     /// Plot series (with `--plot`): primary solutions and observation epochs, thinned.
     plot_sols: Option<Decimated<PvtSolution>>,
     plot_epochs: Option<Decimated<ObservationEpoch>>,
+    /// Plot series (with `--plot`): every channel's C/N0 from its first integration on.
+    plot_cn0: Option<Cn0Track>,
     nmea: NmeaWriter<BufWriter<File>>,
     gpx: GpxWriter<BufWriter<File>>,
     kml: KmlWriter<BufWriter<File>>,
@@ -291,6 +312,25 @@ impl Collector {
 }
 
 impl ReceiverSink for Collector {
+    fn tracking(
+        &mut self,
+        _k: usize,
+        prn: crate::signal::Prn,
+        out: &crate::tracking::ChannelOutput,
+        _frame_sync: bool,
+    ) {
+        if let Some(track) = self.plot_cn0.as_mut() {
+            let series = track
+                .entry(prn.0)
+                .or_insert_with(|| Decimated::new(MAX_PLOT_POINTS));
+            for e in &out.epochs {
+                if let Some(c) = e.cn0_dbhz {
+                    series.push((e.start.0 + e.samples, c));
+                }
+            }
+        }
+    }
+
     fn observation(&mut self, epoch: &ObservationEpoch) {
         if let (Some(pb), Some(s)) = (&self.progress, epoch.sample) {
             pb.set_position(s.0);
@@ -572,6 +612,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         raim: RaimCounts::default(),
         plot_sols: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
         plot_epochs: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
+        plot_cn0: args.plot.then(Cn0Track::new),
         nmea: NmeaWriter::new(create(&path_of("pvt.nmea"))?, leap),
         gpx: GpxWriter::new(create(&path_of("pvt.gpx"))?, &name, leap)?,
         kml: KmlWriter::new(create(&path_of("pvt.kml"))?, &name, leap)?,
@@ -600,6 +641,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         raim,
         plot_sols,
         plot_epochs,
+        plot_cn0,
         nmea,
         gpx,
         kml,
@@ -643,14 +685,25 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     let truth_rows = truth.as_deref();
     let stats = stats_for(primary_fixes, truth_rows, reference);
     let stats_raw = stats_for(&raw, truth_rows, reference);
-    if let (Some(sols), Some(epochs)) = (plot_sols, plot_epochs) {
-        files.extend(draw_plots(
-            &args.out,
+    if let (Some(sols), Some(epochs), Some(cn0)) = (plot_sols, plot_epochs, plot_cn0) {
+        let cn0: std::collections::BTreeMap<u8, Vec<(u64, f64)>> = cn0
+            .into_iter()
+            .map(|(prn, d)| (prn, d.into_vec()))
+            .collect();
+        let series = plot_series(
             primary_fixes,
-            &sols.items,
-            &epochs.items,
+            &epochs.into_vec(),
+            &cn0,
             stats.as_ref(),
             truth_rows,
+            report.fs_hz,
+            src.duration_s(),
+        );
+        files.extend(draw_plots(
+            &args.out,
+            &series,
+            &sols.into_vec(),
+            stats.as_ref(),
         )?);
     }
     let elapsed_s = t0.elapsed().as_secs_f64();
@@ -718,33 +771,42 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     Ok((outcome, summary))
 }
 
-/// The PNG plots: errors of every fix; sky, DOP and C/N0 from the thinned series.
-fn draw_plots(
-    dir: &Path,
+/// The time series of a run's plots, on one axis: seconds from the file's first sample.
+struct PlotSeries {
+    axis: pvt_plots::TimeAxis,
+    /// ENU error of every fix (empty without statistics).
+    errors: Vec<pvt_plots::EnuError>,
+    /// Every channel's C/N0 from its first integration.
+    cn0: pvt_plots::Cn0Series,
+}
+
+/// The plot series of a run: `fixes` (every primary fix) against the truth or the statistics'
+/// reference, the tracking C/N0 `cn0` (per PRN: sample at the end of each integration, dB-Hz),
+/// placed on the file's time axis with the (thinned) observation `epochs` as anchors.
+fn plot_series(
     fixes: &[Fix],
-    sols: &[PvtSolution],
     epochs: &[ObservationEpoch],
+    cn0: &std::collections::BTreeMap<u8, Vec<(u64, f64)>>,
     stats: Option<&AccuracyStats>,
     truth: Option<&[ReceiverTruthRow]>,
-) -> Result<Vec<String>, CliError> {
-    let mut out: Vec<PathBuf> = Vec::new();
-    let (Some(first), Some(stats)) = (fixes.first(), stats) else {
-        return Ok(Vec::new());
-    };
-    let t0 = first.t;
-    let errors: Vec<pvt_plots::EnuError> = match truth {
-        Some(t) => fixes
+    fs_hz: f64,
+    duration_s: f64,
+) -> PlotSeries {
+    let axis = pvt_plots::TimeAxis::from_file_start(epochs, fs_hz, duration_s);
+    let errors: Vec<pvt_plots::EnuError> = match (truth, stats) {
+        (_, None) => Vec::new(),
+        (Some(t), Some(_)) => fixes
             .iter()
             .filter_map(|s| {
                 let (p, _) = truth_at(t, s.t)?;
                 let e = p.enu_rotation() * (s.position.xyz_m - p.xyz_m);
                 Some(pvt_plots::EnuError {
-                    t_s: s.t.seconds_since(t0),
+                    t_s: axis.seconds(s.t),
                     enu_m: [e.x, e.y, e.z],
                 })
             })
             .collect(),
-        None => {
+        (None, Some(stats)) => {
             let r = stats.reference_ecef_m;
             let reference = Position::<Ecef>::new(r[0], r[1], r[2]);
             let rot = reference.enu_rotation();
@@ -753,30 +815,57 @@ fn draw_plots(
                 .map(|s| {
                     let e = rot * (s.position.xyz_m - reference.xyz_m);
                     pvt_plots::EnuError {
-                        t_s: s.t.seconds_since(t0),
+                        t_s: axis.seconds(s.t),
                         enu_m: [e.x, e.y, e.z],
                     }
                 })
                 .collect()
         }
     };
-    let p = dir.join("scatter.png");
-    pvt_plots::plot_horizontal_scatter(&p, &errors, stats, "Horizontal error")?;
-    out.push(p);
-    let p = dir.join("enu_errors.png");
-    pvt_plots::plot_enu_errors(&p, &errors, "ENU error")?;
-    out.push(p);
-    if let Some(e0) = epochs.first() {
+    let cn0 = cn0
+        .iter()
+        .map(|(&prn, points)| {
+            let timed = points
+                .iter()
+                .map(|&(sample, c)| (sample as f64 / fs_hz, c))
+                .collect();
+            (prn, timed)
+        })
+        .collect();
+    PlotSeries { axis, errors, cn0 }
+}
+
+/// The PNG plots: C/N0 of every channel; with fixes, the errors of every fix, and sky and DOP
+/// from the thinned solutions; every plot against time on the series' one axis.
+fn draw_plots(
+    dir: &Path,
+    series: &PlotSeries,
+    sols: &[PvtSolution],
+    stats: Option<&AccuracyStats>,
+) -> Result<Vec<String>, CliError> {
+    let mut out: Vec<PathBuf> = Vec::new();
+    let axis = &series.axis;
+    if !series.cn0.is_empty() {
         let p = dir.join("cn0.png");
-        pvt_plots::plot_cn0(&p, epochs, e0.t_rx, "C/N0")?;
+        pvt_plots::plot_cn0(&p, &series.cn0, axis, "C/N0 (tracking)")?;
         out.push(p);
     }
-    let p = dir.join("sky.png");
-    pvt_plots::plot_sky(&p, sols, "Sky plot")?;
-    out.push(p);
-    let p = dir.join("dop.png");
-    pvt_plots::plot_dop(&p, sols, t0, "DOP and satellites")?;
-    out.push(p);
+    if let (Some(stats), false) = (stats, series.errors.is_empty()) {
+        let p = dir.join("scatter.png");
+        pvt_plots::plot_horizontal_scatter(&p, &series.errors, stats, "Horizontal error")?;
+        out.push(p);
+        let p = dir.join("enu_errors.png");
+        pvt_plots::plot_enu_errors(&p, &series.errors, axis, "ENU error")?;
+        out.push(p);
+    }
+    if !sols.is_empty() {
+        let p = dir.join("sky.png");
+        pvt_plots::plot_sky(&p, sols, "Sky plot")?;
+        out.push(p);
+        let p = dir.join("dop.png");
+        pvt_plots::plot_dop(&p, sols, axis, "DOP and satellites")?;
+        out.push(p);
+    }
     Ok(out.iter().map(|p| p.display().to_string()).collect())
 }
 
@@ -870,6 +959,100 @@ mod tests {
         assert_eq!(step, d.stride);
         assert!(d.items.windows(2).all(|w| w[1] - w[0] == step));
         assert_eq!(d.items[0], 0);
+    }
+
+    #[test]
+    fn decimated_series_keeps_its_latest_item() {
+        let mut d = Decimated::new(8);
+        for k in 0..1000u64 {
+            d.push(k);
+        }
+        let v = d.into_vec();
+        assert_eq!(v.last(), Some(&999));
+        assert!(v.len() <= 8);
+        let mut d = Decimated::new(8);
+        d.push(5u64);
+        assert_eq!(d.into_vec(), vec![5]);
+    }
+
+    /// A 40 s run at 4 MHz whose observation epochs start at 12.5 s (the TOW anchor) and whose
+    /// fixes start at 36 s: the C/N0 series runs from the first integration to the last, the
+    /// ENU errors sit at their seconds from the file start, every plot shares the axis
+    /// `[0, 40] s`, and the PNGs are written.
+    #[test]
+    fn plot_series_cover_the_run_on_the_file_axis() {
+        const FS_HZ: f64 = 4e6;
+        const DURATION_S: f64 = 40.0;
+        let t_anchor = GpsTime::new(2190, 518_772.5);
+        let at_s = |x: f64| t_anchor.add_seconds(x - 12.5);
+        let epochs: Vec<ObservationEpoch> = (0..276)
+            .map(|k| {
+                let x = 12.5 + 0.1 * k as f64;
+                ObservationEpoch {
+                    t_rx: at_s(x),
+                    sample: Some(crate::units::SampleIndex((x * FS_HZ).round() as u64)),
+                    sats: Vec::new(),
+                }
+            })
+            .collect();
+        let reference = Position::<Ecef>::new(-3959694.6649, 3350112.6228, 3699521.7917);
+        let fixes: Vec<Fix> = (0..40)
+            .map(|k| Fix {
+                t: at_s(36.0 + 0.1 * k as f64),
+                position: Position::<Ecef>::new(
+                    reference.xyz_m.x + 0.5,
+                    reference.xyz_m.y,
+                    reference.xyz_m.z - 0.2 * k as f64 / 40.0,
+                ),
+                velocity_m_s: None,
+                raim: RaimStatus::Passed,
+            })
+            .collect();
+        let positions: Vec<_> = fixes.iter().map(|f| f.position).collect();
+        let stats = accuracy(&positions, StatsReference::Position(reference), &[]).unwrap();
+        // Tracking C/N0 of two channels from 0.1 s (PRN 7 from a later acquisition), thinned
+        // as `process` thins it.
+        let mut track = Cn0Track::new();
+        for ms in 100..40_000u64 {
+            for (prn, from_ms) in [(3u8, 100u64), (7, 2_000)] {
+                if ms >= from_ms {
+                    track
+                        .entry(prn)
+                        .or_insert_with(|| Decimated::new(MAX_PLOT_POINTS))
+                        .push((ms * 4000, 44.0 + (ms % 7) as f64 * 0.1));
+                }
+            }
+        }
+        let cn0: std::collections::BTreeMap<u8, Vec<(u64, f64)>> = track
+            .into_iter()
+            .map(|(prn, d)| (prn, d.into_vec()))
+            .collect();
+        let series = plot_series(&fixes, &epochs, &cn0, Some(&stats), None, FS_HZ, DURATION_S);
+        assert_eq!(series.axis.range_s, Some((0.0, DURATION_S)));
+        assert_eq!(series.axis.label, pvt_plots::FILE_START_LABEL);
+        for (prn, from_s) in [(3u8, 0.1), (7, 2.0)] {
+            let c = &series.cn0[&prn];
+            assert!((c[0].0 - from_s).abs() < 1e-9, "{prn}: {:?}", c[0]);
+            let last = c.last().unwrap().0;
+            assert!((last - 39.999).abs() < 1e-9, "{prn}: ends at {last} s");
+        }
+        assert_eq!(series.errors.len(), fixes.len());
+        for (k, e) in series.errors.iter().enumerate() {
+            let want_s = 36.0 + 0.1 * k as f64;
+            assert!((e.t_s - want_s).abs() < 1e-6, "fix {k}: {} s", e.t_s);
+        }
+
+        let dir = std::env::temp_dir().join(format!("gnssrx-plot-series-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = draw_plots(&dir, &series, &[], Some(&stats)).unwrap();
+        for name in ["cn0.png", "scatter.png", "enu_errors.png"] {
+            let p = dir.join(name);
+            assert!(files.contains(&p.display().to_string()), "{files:?}");
+            let bytes = std::fs::read(&p).unwrap();
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", p.display());
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]

@@ -4,7 +4,10 @@
 //! Inputs: plain values the `process` and `solve` commands already hold: ENU errors
 //! ([`EnuError`], made from solutions by [`enu_errors`]), [`AccuracyStats`], [`PvtSolution`]s
 //! (DOP, satellites used, azimuth/elevation in the residuals), [`ObservationEpoch`]s (C/N0).
-//! Times on the x axes are seconds since a caller-given origin `t0` (e.g. the first epoch).
+//! Every plot against time takes a [`TimeAxis`]: one labelled x axis for all the plots of a
+//! run. For IF input it is seconds from the file's first sample ([`TimeAxis::from_file_start`],
+//! the x range the whole file, so the plots of one run line up whatever their series cover);
+//! for RINEX input, seconds since a given epoch ([`TimeAxis::since`]).
 //! Outputs: PNG files ([`TIME_PLOT_SIZE_PX`], [`SQUARE_PLOT_SIZE_PX`], [`DOP_PLOT_SIZE_PX`]).
 //! Lines break where a series has a gap longer than [`GAP_FACTOR`] times its median spacing.
 //! Units: metres (errors), dB-Hz (C/N0), degrees (azimuth clockwise from north, elevation),
@@ -58,20 +61,93 @@ const SAT_COLORS: [RGBColor; 12] = [
     RGBColor(214, 39, 40),
 ];
 
-/// One fix's position error in the ENU frame at the reference, m, at `t_s` seconds after the
-/// plot's time origin.
+/// The x-axis label of plots timed from the file's first sample.
+pub const FILE_START_LABEL: &str = "time from file start, s";
+
+/// The time axis shared by the plots of one run: how a receiver time tag maps to seconds on
+/// it, its label, and (optionally) its fixed range.
+///
+/// The map is piecewise: from the latest anchor `(t_rx, x)` at or before a time tag (the
+/// first anchor before them all), `x + (t - t_rx)`. Between anchors the receiver clock's drift
+/// and its whole-millisecond steps shift a time by less than a few milliseconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeAxis {
+    /// Axis label, with its unit.
+    pub label: String,
+    /// Fixed x range, s; `None`: the data's range, padded.
+    pub range_s: Option<(f64, f64)>,
+    /// (receiver time tag, seconds on the axis), sorted by time.
+    anchors: Vec<(GpsTime, f64)>,
+}
+
+impl TimeAxis {
+    /// Seconds since `t0`, labelled `label` (with its unit), range from the data.
+    pub fn since(t0: GpsTime, label: &str) -> TimeAxis {
+        TimeAxis {
+            label: label.to_string(),
+            range_s: None,
+            anchors: vec![(t0, 0.0)],
+        }
+    }
+
+    /// Seconds from the first sample of an IF file of `duration_s` seconds at `fs_hz`, anchored
+    /// on the epochs that carry their sample index ([`ObservationEpoch::sample`]); the x range
+    /// is the whole file, `[0, duration_s]`, and the label [`FILE_START_LABEL`]. Without such an
+    /// epoch no time tag can be placed ([`TimeAxis::seconds`] is NaN), but series timed by
+    /// sample (seconds from the first sample) still can be drawn on it.
+    pub fn from_file_start(epochs: &[ObservationEpoch], fs_hz: f64, duration_s: f64) -> TimeAxis {
+        let mut anchors: Vec<(GpsTime, f64)> = epochs
+            .iter()
+            .filter_map(|e| Some((e.t_rx, e.sample?.0 as f64 / fs_hz)))
+            .collect();
+        anchors.sort_by(|a, b| a.0.seconds_since(b.0).total_cmp(&0.0));
+        TimeAxis {
+            label: FILE_START_LABEL.to_string(),
+            range_s: (duration_s.is_finite() && duration_s > 0.0).then_some((0.0, duration_s)),
+            anchors,
+        }
+    }
+
+    /// A receiver time tag on this axis, s (NaN on a file axis without anchors).
+    pub fn seconds(&self, t_rx: GpsTime) -> f64 {
+        let i = self
+            .anchors
+            .partition_point(|a| a.0.seconds_since(t_rx) <= 0.0)
+            .saturating_sub(1);
+        match self.anchors.get(i) {
+            Some(&(t, x)) => x + t_rx.seconds_since(t),
+            None => f64::NAN,
+        }
+    }
+
+    /// The x range for samples at `times`: the fixed range, or the padded range of the data.
+    fn range_for(
+        &self,
+        path: &Path,
+        times: impl Iterator<Item = f64>,
+    ) -> Result<(f64, f64), PlotError> {
+        match self.range_s {
+            Some(r) => Ok(r),
+            None => padded_range(times).ok_or_else(|| no_data(path, "no finite times")),
+        }
+    }
+}
+
+/// One fix's position error in the ENU frame at the reference, m, at `t_s` seconds on the
+/// run's [`TimeAxis`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EnuError {
     pub t_s: f64,
     pub enu_m: [f64; 3],
 }
 
-/// ENU errors of `sols` about `reference`, timed from `t0` (static reference; for a moving
-/// truth build the [`EnuError`]s from the truth at each epoch instead).
+/// ENU errors of `sols` about `reference`, at their epoch's time tag on `axis` (static
+/// reference; for a moving truth build the [`EnuError`]s from the truth at each epoch
+/// instead).
 pub fn enu_errors<S: Borrow<PvtSolution>>(
     sols: &[S],
     reference: &Position<Ecef>,
-    t0: GpsTime,
+    axis: &TimeAxis,
 ) -> Vec<EnuError> {
     let rot = reference.enu_rotation();
     sols.iter()
@@ -79,11 +155,28 @@ pub fn enu_errors<S: Borrow<PvtSolution>>(
             let s = s.borrow();
             let e = rot * (s.position.xyz_m - reference.xyz_m);
             EnuError {
-                t_s: s.t.seconds_since(t0),
+                t_s: axis.seconds(s.t_rx),
                 enu_m: [e.x, e.y, e.z],
             }
         })
         .collect()
+}
+
+/// C/N0 series per PRN: (seconds on the run's [`TimeAxis`], dB-Hz), in time order.
+pub type Cn0Series = BTreeMap<u8, Vec<(f64, f64)>>;
+
+/// The C/N0 of every satellite in `epochs`, at their time tags on `axis`.
+pub fn cn0_series(epochs: &[ObservationEpoch], axis: &TimeAxis) -> Cn0Series {
+    let mut per_prn = Cn0Series::new();
+    for e in epochs {
+        let t = axis.seconds(e.t_rx);
+        for s in &e.sats {
+            if let Some(c) = s.cn0_dbhz {
+                per_prn.entry(s.prn.0).or_default().push((t, c));
+            }
+        }
+    }
+    per_prn
 }
 
 fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
@@ -186,13 +279,20 @@ fn draw_legend<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The x axis of a time panel: range (s) and label.
+#[derive(Clone, Copy)]
+struct XAxis<'a> {
+    range: (f64, f64),
+    label: &'a str,
+}
+
 /// Draw a time panel (lines against time) with a legend column at its right.
 fn draw_time_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     title: &str,
     y_label: &str,
     lines: &[Line],
-    x_range: (f64, f64),
+    x_axis: XAxis<'_>,
     end_labels: bool,
     y_axis: Option<YAxis>,
 ) -> Result<(), String> {
@@ -212,11 +312,11 @@ fn draw_time_panel<DB: DrawingBackend>(
         .margin(12)
         .x_label_area_size(50)
         .y_label_area_size(75)
-        .build_cartesian_2d(x_range.0..x_range.1, ys.0..ys.1)
+        .build_cartesian_2d(x_axis.range.0..x_axis.range.1, ys.0..ys.1)
         .map_err(|e| e.to_string())?;
     chart
         .configure_mesh()
-        .x_desc("time since start (s)")
+        .x_desc(x_axis.label)
         .y_desc(y_label)
         .x_label_formatter(&tick)
         .y_label_formatter(&tick)
@@ -260,14 +360,17 @@ fn draw_time_panel<DB: DrawingBackend>(
     draw_legend(&legend_area, &entries, 8, 60)
 }
 
-/// The x range of `lines`, or an error naming `path`.
-fn time_range(path: &Path, lines: &[Line]) -> Result<(f64, f64), PlotError> {
-    padded_range(
+/// The x range of `lines` on `axis`, or an error naming `path`.
+fn time_range(path: &Path, lines: &[Line], axis: &TimeAxis) -> Result<(f64, f64), PlotError> {
+    if lines.iter().all(|l| l.runs.iter().all(|r| r.is_empty())) {
+        return Err(no_data(path, "no finite times"));
+    }
+    axis.range_for(
+        path,
         lines
             .iter()
             .flat_map(|l| l.runs.iter().flatten().map(|p| p.0)),
     )
-    .ok_or_else(|| no_data(path, "no finite times"))
 }
 
 /// Horizontal scatter (east, north about the statistics' reference, m) with the CEP and
@@ -383,8 +486,13 @@ pub fn plot_horizontal_scatter(
     root.present().map_err(|e| err(e.to_string()))
 }
 
-/// East, north and up error against time.
-pub fn plot_enu_errors(path: &Path, errors: &[EnuError], title: &str) -> Result<(), PlotError> {
+/// East, north and up error against time (`errors` timed on `axis`).
+pub fn plot_enu_errors(
+    path: &Path,
+    errors: &[EnuError],
+    axis: &TimeAxis,
+    title: &str,
+) -> Result<(), PlotError> {
     ensure_font()?;
     let err = draw_err(path);
     let lines: Vec<Line> = ["east", "north", "up"]
@@ -395,7 +503,7 @@ pub fn plot_enu_errors(path: &Path, errors: &[EnuError], title: &str) -> Result<
             Line::from_samples(name.to_string(), PALETTE[k], &samples)
         })
         .collect();
-    let x_range = time_range(path, &lines)?;
+    let x_range = time_range(path, &lines, axis)?;
     let root = BitMapBackend::new(path, TIME_PLOT_SIZE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     draw_time_panel(
@@ -403,7 +511,10 @@ pub fn plot_enu_errors(path: &Path, errors: &[EnuError], title: &str) -> Result<
         title,
         "position error (m)",
         &lines,
-        x_range,
+        XAxis {
+            range: x_range,
+            label: &axis.label,
+        },
         false,
         None,
     )
@@ -411,24 +522,16 @@ pub fn plot_enu_errors(path: &Path, errors: &[EnuError], title: &str) -> Result<
     root.present().map_err(|e| err(e.to_string()))
 }
 
-/// C/N0 of every satellite against time (receiver time tags of `epochs`, from `t0`).
+/// C/N0 of every satellite against time (`per_prn` timed on `axis`; [`cn0_series`] makes it
+/// from observation epochs).
 pub fn plot_cn0(
     path: &Path,
-    epochs: &[ObservationEpoch],
-    t0: GpsTime,
+    per_prn: &Cn0Series,
+    axis: &TimeAxis,
     title: &str,
 ) -> Result<(), PlotError> {
     ensure_font()?;
     let err = draw_err(path);
-    let mut per_prn: BTreeMap<u8, Vec<(f64, f64)>> = BTreeMap::new();
-    for e in epochs {
-        let t = e.t_rx.seconds_since(t0);
-        for s in &e.sats {
-            if let Some(c) = s.cn0_dbhz {
-                per_prn.entry(s.prn.0).or_default().push((t, c));
-            }
-        }
-    }
     let lines: Vec<Line> = per_prn
         .iter()
         .enumerate()
@@ -443,10 +546,22 @@ pub fn plot_cn0(
     if lines.is_empty() {
         return Err(no_data(path, "no C/N0 values"));
     }
-    let x_range = time_range(path, &lines)?;
+    let x_range = time_range(path, &lines, axis)?;
     let root = BitMapBackend::new(path, TIME_PLOT_SIZE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    draw_time_panel(&root, title, "C/N0 (dB-Hz)", &lines, x_range, true, None).map_err(&err)?;
+    draw_time_panel(
+        &root,
+        title,
+        "C/N0 (dB-Hz)",
+        &lines,
+        XAxis {
+            range: x_range,
+            label: &axis.label,
+        },
+        true,
+        None,
+    )
+    .map_err(&err)?;
     root.present().map_err(|e| err(e.to_string()))
 }
 
@@ -577,12 +692,13 @@ pub fn plot_sky<S: Borrow<PvtSolution>>(
     root.present().map_err(|e| err(e.to_string()))
 }
 
-/// DOP (GDOP, PDOP, HDOP, VDOP, TDOP) and the number of satellites used, against time from
-/// `t0`, in two panels; DOP above [`DOP_PLOT_CAP`] is drawn at the cap.
+/// DOP (GDOP, PDOP, HDOP, VDOP, TDOP) and the number of satellites used, against the
+/// solutions' epoch time tags on `axis`, in two panels; DOP above [`DOP_PLOT_CAP`] is drawn at
+/// the cap.
 pub fn plot_dop<S: Borrow<PvtSolution>>(
     path: &Path,
     sols: &[S],
-    t0: GpsTime,
+    axis: &TimeAxis,
     title: &str,
 ) -> Result<(), PlotError> {
     ensure_font()?;
@@ -609,7 +725,7 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
                 .map(|s| {
                     let d = s.dop;
                     let v = [d.gdop, d.pdop, d.hdop, d.vdop, d.tdop][k];
-                    (s.t.seconds_since(t0), v.min(DOP_PLOT_CAP))
+                    (axis.seconds(s.t_rx), v.min(DOP_PLOT_CAP))
                 })
                 .collect();
             Line::from_samples(name.to_string(), PALETTE[k], &samples)
@@ -617,7 +733,7 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
         .collect();
     let count_samples: Vec<(f64, f64)> = sols
         .iter()
-        .map(|s| (s.t.seconds_since(t0), s.sats_used.len() as f64))
+        .map(|s| (axis.seconds(s.t_rx), s.sats_used.len() as f64))
         .collect();
     let mut count = Line::from_samples("used".to_string(), PALETTE[0], &count_samples);
     // A count holds its value until the next epoch: draw it as steps.
@@ -636,7 +752,7 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
         range: (0.0, max_count + 1.0),
         labels: max_count as usize + 2,
     };
-    let x_range = time_range(path, &dops)?;
+    let x_range = time_range(path, &dops, axis)?;
     let root = BitMapBackend::new(path, DOP_PLOT_SIZE_PX).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
     let (top, bottom) = root.split_vertically(DOP_PLOT_SIZE_PX.1 * 3 / 5);
@@ -645,7 +761,10 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
         title,
         &dop_label,
         &dops,
-        x_range,
+        XAxis {
+            range: x_range,
+            label: &axis.label,
+        },
         false,
         clipped.then_some(YAxis {
             range: (0.0, DOP_PLOT_CAP * 1.02),
@@ -658,7 +777,10 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
         "satellites in the solution",
         "satellites used",
         &[count],
-        x_range,
+        XAxis {
+            range: x_range,
+            label: &axis.label,
+        },
         false,
         Some(count_axis),
     )
@@ -669,6 +791,31 @@ pub fn plot_dop<S: Borrow<PvtSolution>>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn file_axis_places_time_tags_by_their_sample() {
+        let t0 = GpsTime::new(2190, 518_772.5);
+        // Epochs from 12.5 s into a 40 s file at 4 MHz, one every second.
+        let epochs: Vec<ObservationEpoch> = (0..5)
+            .map(|k| ObservationEpoch {
+                t_rx: t0.add_seconds(k as f64),
+                sample: Some(crate::units::SampleIndex(50_000_000 + k * 4_000_000)),
+                sats: Vec::new(),
+            })
+            .collect();
+        let axis = TimeAxis::from_file_start(&epochs, 4e6, 40.0);
+        assert_eq!(axis.range_s, Some((0.0, 40.0)));
+        assert_eq!(axis.label, FILE_START_LABEL);
+        assert!((axis.seconds(t0) - 12.5).abs() < 1e-9);
+        assert!((axis.seconds(t0.add_seconds(2.25)) - 14.75).abs() < 1e-9);
+        assert!((axis.seconds(t0.add_seconds(-2.0)) - 10.5).abs() < 1e-9);
+        assert!(TimeAxis::from_file_start(&[], 4e6, 40.0)
+            .seconds(t0)
+            .is_nan());
+        let since = TimeAxis::since(t0, "time since the first epoch, s");
+        assert_eq!(since.range_s, None);
+        assert!((since.seconds(t0.add_seconds(3.0)) - 3.0).abs() < 1e-9);
+    }
 
     #[test]
     fn gaps_split_runs() {
