@@ -1305,7 +1305,8 @@ impl Plan {
         s: &mut Scratch,
         powers: Powers,
     ) -> (AcqOutcome, usize, f64, DetectionTest) {
-        let first_test = DetectionTest {
+        // The first dwell's test (its threshold is computed only when that dwell decides).
+        let first_test = || DetectionTest {
             prn,
             dwell: DwellKind::First,
             coherent_ms: self.cfg.coherent_ms,
@@ -1318,21 +1319,21 @@ impl Plan {
             let v = self.verify_candidates(view, prn, s, powers);
             let test = match v.test {
                 Some((metric, threshold)) => DetectionTest {
+                    prn,
                     dwell: DwellKind::Verification,
+                    coherent_ms: self.cfg.coherent_ms,
                     noncoherent: self.verify_k as u32,
                     metric,
                     threshold,
-                    ..first_test
+                    image_of: None,
                 },
-                None => first_test,
+                None => first_test(),
             };
             (v.passed.map(|(c, v)| (c, Some(v))), test)
         } else {
-            (
-                self.passes_first(fd, self.cfg.pfa)
-                    .then_some((fd.peak, None)),
-                first_test,
-            )
+            let test = first_test();
+            let passed = test.metric.is_finite() && test.metric > test.threshold;
+            (passed.then_some((fd.peak, None)), test)
         };
         match chosen {
             None => (
