@@ -4,6 +4,9 @@
 //! document to stdout; human text goes to stderr. Exit codes: 0 ok, 1 ran but produced no
 //! result (e.g. no fix, no satellite found), 2 bad input or usage. This module is the only place
 //! that prints errors.
+//!
+//! Output files: see [`OUTPUT_RULE`]. No command writes into the current folder unless that
+//! folder is named on the command line.
 
 pub mod acquire;
 pub mod demo;
@@ -16,6 +19,16 @@ pub mod track;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
+
+/// Folder for the files of `process` and `solve` when `--out` is not given.
+pub const DEFAULT_OUT_DIR: &str = "gnssrx_out";
+
+/// The one rule for where commands write files, shown in `gnssrx --help`.
+pub const OUTPUT_RULE: &str = "Output files: a command that writes files writes them only into \
+the folder given with --out DIR (created if missing), never into the current folder unless it is \
+named. Without --out, process and solve write into gnssrx_out/ and demo into gnssrx_demo/; \
+simulate and track require --out. Plots of acquire (--plot DIR) and info (--plot FILE.png) go \
+where the flag says.";
 
 /// What a subcommand achieved, when it did not fail.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -33,7 +46,8 @@ pub type CliError = Box<dyn std::error::Error + Send + Sync>;
 #[command(
     name = "gnssrx",
     version,
-    about = "GNSS L1 C/A software receiver and simulator"
+    about = "GNSS L1 C/A software receiver and simulator",
+    after_help = OUTPUT_RULE
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -42,21 +56,21 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 pub enum Command {
-    #[command(about = "Find GPS L1 C/A satellites in a sample file (FFT code-phase search)")]
+    #[command(about = "Find GPS L1 C/A satellites in a sample file (FFT code-phase search)", after_help = OUTPUT_RULE)]
     Acquire(acquire::AcquireArgs),
-    #[command(about = "Describe a sample file: format, rate, length, statistics, spectrum")]
+    #[command(about = "Describe a sample file: format, rate, length, statistics, spectrum", after_help = OUTPUT_RULE)]
     Info(info::InfoArgs),
-    #[command(about = "Simulate the built-in scenario and process it end to end")]
+    #[command(about = "Simulate the built-in scenario and process it end to end", after_help = OUTPUT_RULE)]
     Demo(demo::DemoArgs),
     #[command(
-        about = "Process a sample file end to end: acquisition, tracking, navigation data, PVT, outputs"
+        about = "Process a sample file end to end: acquisition, tracking, navigation data, PVT, outputs", after_help = OUTPUT_RULE
     )]
     Process(process::ProcessArgs),
-    #[command(about = "Single-point positioning from RINEX observation and navigation files")]
+    #[command(about = "Single-point positioning from RINEX observation and navigation files", after_help = OUTPUT_RULE)]
     Solve(solve::SolveArgs),
-    #[command(about = "Simulate a scenario: IF samples, truth CSV and SigMF metadata")]
+    #[command(about = "Simulate a scenario: IF samples, truth CSV and SigMF metadata", after_help = OUTPUT_RULE)]
     Simulate(simulate::SimulateArgs),
-    #[command(about = "Acquire and track satellites in a sample file; per-channel CSV, LNAV")]
+    #[command(about = "Acquire and track satellites in a sample file; per-channel CSV, LNAV", after_help = OUTPUT_RULE)]
     Track(track::TrackArgs),
 }
 

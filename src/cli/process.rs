@@ -100,7 +100,7 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "LAT,LON,H", allow_hyphen_values = true)]
     pub ref_lla: Option<String>,
     /// Output directory.
-    #[arg(long, default_value = "gnssrx_out")]
+    #[arg(long, default_value = crate::cli::DEFAULT_OUT_DIR)]
     pub out: PathBuf,
     /// Also draw PNG plots (scatter, ENU errors, C/N0, sky, DOP).
     #[arg(long)]

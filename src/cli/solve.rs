@@ -5,17 +5,22 @@
 //! Doppler for velocity), RINEX navigation file (ephemerides, Klobuchar coefficients).
 //! Options: `--iono on|off`, `--tropo off|saastamoinen`, `--tropo-mapping
 //! black-eisner|cosecant`, `--mask DEG`, `--smoothing S`, `--ref-pos X,Y,Z | --ref-lla
-//! LAT,LON,H`, `--out DIR`, `--json`.
-//! Outputs: `pvt.csv` and `summary.json` in `--out DIR` (default: current directory), the
-//! summary also on stdout with `--json`; a short human summary on stderr. Exit code 1 when no
-//! epoch gives a fix.
+//! LAT,LON,H`, `--out DIR`, `--strict`, `--json`.
+//! Outputs: `pvt.csv` and `summary.json` in `--out DIR` (default [`DEFAULT_OUT_DIR`], as for
+//! every command that writes files), the summary also on stdout with `--json`; a short human
+//! summary on stderr. Exit code 1 when no epoch gives a fix.
+//! Damaged records: by default a damaged observation epoch (or satellite record) or ephemeris
+//! is skipped with one warning (file and line) per epoch or record, and counted in the summary
+//! (`epochs_skipped`, `satellite_records_skipped`, `ephemerides_skipped`); `--strict` stops at
+//! the first one instead. Damage in a file's header is always an error.
 //! Units: metres, m/s, degrees at the interface.
 //! References: see [`crate::pvt`] and [`crate::io::rinex::obs`].
 
-use crate::cli::{print_json, CliError, Outcome};
+use crate::cli::{print_json, CliError, Outcome, DEFAULT_OUT_DIR};
 use crate::frames::{Ecef, Lla, Position, Vector};
-use crate::io::rinex::nav::read_nav;
-use crate::io::rinex::obs::read_obs;
+use crate::io::rinex::nav::read_nav_with;
+use crate::io::rinex::obs::read_obs_with;
+use crate::io::rinex::{Dropped, OnDamage, Skipped};
 use crate::pvt::stats::{accuracy, AccuracyStats, StatsReference};
 use crate::pvt::{
     HatchConfig, HatchFilter, PvtConfig, PvtSolution, PvtSolver, RaimStatus, TropoMapping,
@@ -82,9 +87,12 @@ pub struct SolveArgs {
     /// Reference position for the statistics, `LAT,LON,H` (degrees, degrees, metres).
     #[arg(long, value_name = "LAT,LON,H", allow_hyphen_values = true)]
     pub ref_lla: Option<String>,
-    /// Output directory for pvt.csv and summary.json.
-    #[arg(long, default_value = ".")]
+    /// Output directory for pvt.csv and summary.json (created if missing).
+    #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT_DIR)]
     pub out: PathBuf,
+    /// Stop at the first damaged observation epoch or ephemeris instead of skipping it.
+    #[arg(long)]
+    pub strict: bool,
     /// Write the summary as one JSON document to stdout.
     #[arg(long)]
     pub json: bool,
@@ -273,6 +281,12 @@ struct SolveSummary {
     config: PvtConfig,
     smoothing_s: f64,
     epochs: usize,
+    /// Observation epochs dropped because they were damaged.
+    epochs_skipped: usize,
+    /// Satellite records dropped from epochs that were otherwise kept.
+    satellite_records_skipped: usize,
+    /// Navigation records dropped because they were damaged.
+    ephemerides_skipped: usize,
     fixes: usize,
     fixes_raw: usize,
     position: Option<SummaryPosition>,
@@ -280,6 +294,28 @@ struct SolveSummary {
     stats: Option<AccuracyStats>,
     stats_raw: Option<AccuracyStats>,
     elapsed_s: f64,
+}
+
+/// What the readers skipped, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct DamageCounts {
+    epochs: usize,
+    satellites: usize,
+    ephemerides: usize,
+}
+
+impl DamageCounts {
+    fn of<'a>(skipped: impl Iterator<Item = &'a Skipped>) -> DamageCounts {
+        let mut c = DamageCounts::default();
+        for s in skipped {
+            match s.dropped {
+                Dropped::Epoch => c.epochs += 1,
+                Dropped::Satellites(n) => c.satellites += n,
+                Dropped::Ephemeris => c.ephemerides += 1,
+            }
+        }
+        c
+    }
 }
 
 /// Statistics of solutions whose integrity test did not fail (static receiver: velocity
@@ -327,8 +363,18 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
             found: args.smoothing.to_string(),
         }));
     };
-    let obs = read_obs(&args.obs)?;
-    let nav = read_nav(&args.nav)?;
+    let on_damage = if args.strict {
+        OnDamage::Fail
+    } else {
+        OnDamage::Skip
+    };
+    let obs_read = read_obs_with(&args.obs, on_damage)?;
+    let nav_read = read_nav_with(&args.nav, on_damage)?;
+    for s in obs_read.skipped.iter().chain(&nav_read.skipped) {
+        eprintln!("solve: warning: {s}");
+    }
+    let damage = DamageCounts::of(obs_read.skipped.iter().chain(&nav_read.skipped));
+    let (obs, nav) = (obs_read.value, nav_read.value);
     let store = nav.store();
     if store.is_empty() {
         return Err(format!("{}: no GPS ephemerides", args.nav.display()).into());
@@ -382,6 +428,9 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
         config,
         smoothing_s: args.smoothing,
         epochs: obs.epochs.len(),
+        epochs_skipped: damage.epochs,
+        satellite_records_skipped: damage.satellites,
+        ephemerides_skipped: damage.ephemerides,
         fixes: primary.len(),
         fixes_raw: raw.len(),
         position: primary.last().map(|s| SummaryPosition::of(&s.position)),
@@ -400,6 +449,12 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
         summary.fixes,
         if hatch.is_some() { " (smoothed)" } else { "" }
     );
+    if damage != DamageCounts::default() {
+        eprintln!(
+            "  skipped as damaged: {} epochs, {} satellite records, {} ephemerides",
+            damage.epochs, damage.satellites, damage.ephemerides
+        );
+    }
     if let Some(st) = &summary.stats {
         eprintln!(
             "  against {}: horizontal RMS {:.2} m, vertical RMS {:.2} m, CEP {:.2} m, 2DRMS {:.2} m",

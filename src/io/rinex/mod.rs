@@ -1,8 +1,13 @@
 //! RINEX readers and writers: GPS navigation (RINEX 2.10/2.11, 3.0x) and observation files
 //! (RINEX 2.10/2.11 and 3.0x in, RINEX 3.05 out).
 //!
-//! Inputs: RINEX text files. Outputs: typed records ([`nav::NavFile`]) or [`RinexError`]s that
-//! name the file, the line and the field. Units: as in the RINEX files (s, m, rad), converted
+//! Inputs: RINEX text files. Outputs: typed records ([`nav::NavFile`], [`obs::ObsFile`]) or
+//! errors that name the file, the line and the field.
+//!
+//! Damage: with [`OnDamage::Fail`] the readers stop at the first record that does not follow
+//! the format. With [`OnDamage::Skip`] they drop the damaged data record (an observation epoch,
+//! the records of some satellites within an epoch, or an ephemeris), list it in
+//! [`Recovered::skipped`] and read on. Damage in the header is an error in both modes. Units: as in the RINEX files (s, m, rad), converted
 //! to the crate's SI types.
 //! References: RINEX 2.11 and 3.05 format descriptions (IGS/RTCM), in particular the GPS
 //! navigation message file tables (A3/A4 of 2.11; A6/A7 of 3.05).
@@ -39,6 +44,74 @@ pub enum RinexError {
         value: f64,
         reason: String,
     },
+}
+
+/// What a reader does with a damaged data record (the header is always read strictly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OnDamage {
+    /// Stop with the error of the first damaged record.
+    #[default]
+    Fail,
+    /// Drop the damaged record, note it in [`Recovered::skipped`] and read on.
+    Skip,
+}
+
+/// What a reader dropped because of one damage.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dropped {
+    /// A whole observation epoch (its epoch line or its record structure was damaged).
+    Epoch,
+    /// This many satellite records of an epoch whose other records were kept.
+    Satellites(usize),
+    /// One navigation record (ephemeris).
+    Ephemeris,
+}
+
+/// One damaged record that a reader skipped in [`OnDamage::Skip`] mode.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Skipped {
+    /// 1-based line of the first damage found.
+    pub line: usize,
+    /// What was dropped.
+    pub dropped: Dropped,
+    /// The error that [`OnDamage::Fail`] would have returned (file, line, field, expectation).
+    pub error: String,
+}
+
+impl std::fmt::Display for Skipped {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.dropped {
+            Dropped::Epoch => write!(f, "{}: epoch skipped", self.error),
+            Dropped::Satellites(n) => write!(
+                f,
+                "{}: {n} satellite record{} of the epoch skipped",
+                self.error,
+                if n == 1 { "" } else { "s" }
+            ),
+            Dropped::Ephemeris => write!(f, "{}: ephemeris skipped", self.error),
+        }
+    }
+}
+
+/// What a reader made of a file, with the damaged records it skipped (in file order).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recovered<T> {
+    pub value: T,
+    pub skipped: Vec<Skipped>,
+}
+
+/// The text of a RINEX file's bytes with its byte columns intact: UTF-8 when valid, otherwise
+/// every non-ASCII byte becomes `?` (never a valid character of a RINEX data field).
+pub fn text_of_bytes(bytes: &[u8]) -> std::borrow::Cow<'_, str> {
+    match std::str::from_utf8(bytes) {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(
+            bytes
+                .iter()
+                .map(|&b| if b.is_ascii() { b as char } else { '?' })
+                .collect(),
+        ),
+    }
 }
 
 /// Parse a RINEX floating-point field (`D`, `d`, `E` or `e` exponents); blank gives `None`.

@@ -15,7 +15,7 @@
 //! one when toe lies more than half a week from toc. The URA is given in metres in RINEX and
 //! stored as the index of IS-GPS-200 20.3.3.3.1.3. Fit interval: more than 4 h gives flag 1.
 
-use super::{format_rinex_f64, parse_rinex_f64, RinexError};
+use super::{format_rinex_f64, parse_rinex_f64, Dropped, OnDamage, Recovered, RinexError, Skipped};
 use crate::navdata::{
     ura_index_from_m, ura_m_from_index, Ephemeris, EphemerisStore, IonoParams, UtcParams,
 };
@@ -47,17 +47,34 @@ impl NavFile {
     }
 }
 
-/// Read a RINEX 2 or 3 navigation file.
+/// Read a RINEX 2 or 3 navigation file, stopping at the first damaged record.
 pub fn read_nav(path: &Path) -> Result<NavFile, RinexError> {
+    read_nav_with(path, OnDamage::Fail).map(|r| r.value)
+}
+
+/// Read a RINEX 2 or 3 navigation file; with [`OnDamage::Skip`] a damaged ephemeris record is
+/// dropped whole (never half-read) and listed in [`Recovered::skipped`]. The header is always
+/// read strictly.
+pub fn read_nav_with(path: &Path, on_damage: OnDamage) -> Result<Recovered<NavFile>, RinexError> {
     let bytes = std::fs::read(path).map_err(|source| RinexError::Io {
         path: path.display().to_string(),
         source,
     })?;
-    parse_nav(&bytes, &path.display().to_string())
+    parse_nav_with(&bytes, &path.display().to_string(), on_damage)
 }
 
-/// Parse the bytes of a RINEX navigation file; `file` names it in errors.
+/// Parse the bytes of a RINEX navigation file, stopping at the first damaged record; `file`
+/// names it in errors.
 pub fn parse_nav(bytes: &[u8], file: &str) -> Result<NavFile, RinexError> {
+    parse_nav_with(bytes, file, OnDamage::Fail).map(|r| r.value)
+}
+
+/// Parse the bytes of a RINEX navigation file (see [`read_nav_with`]).
+pub fn parse_nav_with(
+    bytes: &[u8],
+    file: &str,
+    on_damage: OnDamage,
+) -> Result<Recovered<NavFile>, RinexError> {
     let lines: Vec<&[u8]> = bytes
         .split(|&b| b == b'\n')
         .map(|l| l.strip_suffix(b"\r").unwrap_or(l))
@@ -65,6 +82,8 @@ pub fn parse_nav(bytes: &[u8], file: &str) -> Result<NavFile, RinexError> {
     let mut p = Parser {
         file,
         lines: &lines,
+        on_damage,
+        skipped: Vec::new(),
     };
     let header = p.header()?;
     let ephemerides = p.records(&header)?;
@@ -90,11 +109,14 @@ pub fn parse_nav(bytes: &[u8], file: &str) -> Result<NavFile, RinexError> {
         (Some(alpha), Some(beta)) => Some(IonoParams { alpha, beta }),
         _ => None,
     };
-    Ok(NavFile {
-        ephemerides,
-        iono,
-        utc,
-        leap_seconds,
+    Ok(Recovered {
+        value: NavFile {
+            ephemerides,
+            iono,
+            utc,
+            leap_seconds,
+        },
+        skipped: p.skipped,
     })
 }
 
@@ -156,6 +178,8 @@ const OPTIONAL_FIELDS: [usize; 7] = [20, 22, 27, 28, 29, 30, 23];
 struct Parser<'a> {
     file: &'a str,
     lines: &'a [&'a [u8]],
+    on_damage: OnDamage,
+    skipped: Vec<Skipped>,
 }
 
 impl Parser<'_> {
@@ -350,6 +374,26 @@ impl Parser<'_> {
         line.len() > indent && line[..indent].iter().all(|&b| b == b' ') && !self.is_blank(idx)
     }
 
+    /// Note a damaged record: the error in [`OnDamage::Fail`] mode, a skipped ephemeris
+    /// otherwise.
+    fn damaged(&mut self, err: RinexError) -> Result<(), RinexError> {
+        match self.on_damage {
+            OnDamage::Fail => Err(err),
+            OnDamage::Skip => {
+                let line = match &err {
+                    RinexError::Field { line, .. } => *line,
+                    _ => 0,
+                };
+                self.skipped.push(Skipped {
+                    line,
+                    dropped: Dropped::Ephemeris,
+                    error: err.to_string(),
+                });
+                Ok(())
+            }
+        }
+    }
+
     fn records(&mut self, h: &Header) -> Result<Vec<Ephemeris>, RinexError> {
         let indent = if h.major >= 3 { 4 } else { 3 };
         let mut out = Vec::new();
@@ -370,11 +414,13 @@ impl Parser<'_> {
                     Some(b'G') => true,
                     Some(c) if c.is_ascii_uppercase() => false,
                     _ => {
-                        return Err(self.err(
+                        let e = self.err(
                             start,
                             "satellite system",
                             "expected a record starting with a system letter (G, R, E, ...)",
-                        ))
+                        );
+                        self.damaged(e)?;
+                        continue;
                     }
                 }
             } else {
@@ -384,14 +430,18 @@ impl Parser<'_> {
                 continue;
             }
             if !(6..=7).contains(&n_cont) {
-                return Err(self.err(
+                let e = self.err(
                     start,
                     "record",
                     format!("a GPS record has 7 continuation lines, found {n_cont}"),
-                ));
+                );
+                self.damaged(e)?;
+                continue;
             }
-            if let Some(eph) = self.gps_record(start, h.major)? {
-                out.push(eph);
+            match self.gps_record(start, h.major) {
+                Ok(Some(eph)) => out.push(eph),
+                Ok(None) => {}
+                Err(e) => self.damaged(e)?,
             }
         }
         Ok(out)

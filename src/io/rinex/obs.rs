@@ -12,6 +12,7 @@
 //! A.1-A.4 (observation records, epoch flags, continuation lines); RINEX 3.05 (IGS/RTCM 2020),
 //! sections 5.1-5.3 and Tables A2-A3 (header records, `>` epoch records, LLI and SSI flags).
 
+use super::{text_of_bytes, Dropped, OnDamage, Recovered, Skipped};
 use crate::frames::{Ecef, Position};
 use crate::observables::{ObservationEpoch, SatObservation};
 use crate::signal::Prn;
@@ -75,23 +76,53 @@ pub struct ObsFile {
     pub epochs: Vec<ObservationEpoch>,
 }
 
-/// Read the RINEX observation file at `path`.
+/// Read the RINEX observation file at `path`, stopping at the first damaged record.
 pub fn read_obs(path: impl AsRef<Path>) -> Result<ObsFile, ObsError> {
+    read_obs_with(path, OnDamage::Fail).map(|r| r.value)
+}
+
+/// Read the RINEX observation file at `path`; `on_damage` says what to do with a damaged
+/// epoch or satellite record (the header is always read strictly).
+pub fn read_obs_with(
+    path: impl AsRef<Path>,
+    on_damage: OnDamage,
+) -> Result<Recovered<ObsFile>, ObsError> {
     let path = path.as_ref();
     let bytes = std::fs::read(path).map_err(|source| ObsError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let text = String::from_utf8_lossy(&bytes);
-    parse_obs(&text, path)
+    parse_obs_with(&text_of_bytes(&bytes), path, on_damage)
 }
 
-/// Parse RINEX observation `text`; `path` names the source in errors.
+/// Parse RINEX observation `text`, stopping at the first damaged record; `path` names the
+/// source in errors.
 pub fn parse_obs(text: &str, path: &Path) -> Result<ObsFile, ObsError> {
+    parse_obs_with(text, path, OnDamage::Fail).map(|r| r.value)
+}
+
+/// Parse RINEX observation `text` (see [`read_obs_with`]).
+///
+/// Damage, as the reader sees it: a field that is neither blank nor what the format puts
+/// there (an observation value that is not F14.3, an LLI that is not a digit 0-7, a signal
+/// strength that is not a digit), a record line wider than the format allows, an epoch line
+/// that does not parse, or an epoch whose satellite count does not match the record lines that
+/// follow it before the next epoch line. A damaged value within an intact record structure
+/// drops that satellite's record; any other damage drops the epoch, and reading resumes at
+/// the next line that parses as an epoch line. A value corrupted into another valid number
+/// cannot be detected.
+pub fn parse_obs_with(
+    text: &str,
+    path: &Path,
+    on_damage: OnDamage,
+) -> Result<Recovered<ObsFile>, ObsError> {
     let mut p = Parser {
         path,
         lines: text.lines().collect(),
         pos: 0,
+        on_damage,
+        skipped: Vec::new(),
+        sys_counts: Vec::new(),
     };
     let header = p.header()?;
     let map = ObsMap::new(&header.gps_obs_types, header.version >= 3.0);
@@ -104,12 +135,15 @@ pub fn parse_obs(text: &str, path: &Path) -> Result<ObsFile, ObsError> {
             ),
         });
     }
-    let epochs = if header.version >= 3.0 {
-        p.epochs_v3(&map, header.gps_obs_types.len())?
-    } else {
-        p.epochs_v2(&map, header.gps_obs_types.len())?
+    let layout = Layout {
+        v3: header.version >= 3.0,
+        n_types: header.gps_obs_types.len(),
     };
-    Ok(ObsFile { header, epochs })
+    let epochs = p.epochs(&map, layout)?;
+    Ok(Recovered {
+        value: ObsFile { header, epochs },
+        skipped: p.skipped,
+    })
 }
 
 /// Where the L1 observables sit among a system's observation types.
@@ -146,6 +180,63 @@ struct Parser<'a> {
     path: &'a Path,
     lines: Vec<&'a str>,
     pos: usize,
+    on_damage: OnDamage,
+    skipped: Vec<Skipped>,
+    /// Number of observation types per system letter (version 3 headers).
+    sys_counts: Vec<(char, usize)>,
+}
+
+/// How GPS satellite records are laid out.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    v3: bool,
+    n_types: usize,
+}
+
+impl Layout {
+    /// Lines per satellite record: 5 observations a line in version 2, one line in version 3.
+    fn lines_per_sat(self) -> usize {
+        if self.v3 {
+            1
+        } else {
+            self.n_types.div_ceil(5).max(1)
+        }
+    }
+}
+
+/// An epoch line (with its satellite-list continuation lines in version 2) that parsed.
+struct EpochHead {
+    /// 0-based index of the epoch line.
+    line: usize,
+    flag: u8,
+    /// Satellites (flags 0, 1, 6) or special records (flags 2-5) that follow.
+    count: usize,
+    /// Epoch time; `None` only for an event (flags 2-5) with blank time fields.
+    t: Option<GpsTime>,
+    /// Version 2: the satellites listed, each parsed on its own (a damaged identifier is
+    /// damage of that satellite's record only).
+    sats: Vec<Result<(char, u8), ObsError>>,
+    /// Index of the first line after the epoch line and its continuation lines.
+    next: usize,
+}
+
+/// Is `s` (one 14-column value field, not blank) written as Fortran F14.3: right-justified,
+/// an optional minus sign, digits, a point and three decimals?
+fn is_f14_3(s: &str) -> bool {
+    if s.len() != 14 {
+        return false;
+    }
+    let t = s.trim_start_matches(' ');
+    let t = t.strip_prefix('-').unwrap_or(t);
+    match t.split_once('.') {
+        Some((int, dec)) => {
+            int.bytes().all(|b| b.is_ascii_digit())
+                && dec.len() == 3
+                && dec.bytes().all(|b| b.is_ascii_digit())
+                && !(int.is_empty() && dec.is_empty())
+        }
+        None => false,
+    }
 }
 
 /// Bytes `start..start+len` of `line` (clipped to its length), as text.
@@ -325,7 +416,15 @@ impl<'a> Parser<'a> {
                     };
                     for i in 0..9 {
                         let t = col(line, 6 + 6 * i, 6).trim();
-                        if !t.is_empty() && h.gps_obs_types.len() < count {
+                        if !t.is_empty() {
+                            if h.gps_obs_types.len() == count {
+                                return Err(self.err(
+                                    n,
+                                    "# / TYPES OF OBSERV",
+                                    "as many types as the count gives",
+                                    col(line, 0, 60),
+                                ));
+                            }
                             h.gps_obs_types.push(t.to_string());
                         }
                     }
@@ -353,12 +452,21 @@ impl<'a> Parser<'a> {
                         )?;
                         let s = (sys_s.chars().next().unwrap_or(' '), c);
                         v3_sys = Some(s);
+                        self.sys_counts.push(s);
                         s
                     };
                     if sys == 'G' {
                         for i in 0..13 {
                             let t = col(line, 7 + 4 * i, 3).trim();
-                            if !t.is_empty() && v3_gps.len() < count {
+                            if !t.is_empty() {
+                                if v3_gps.len() == count {
+                                    return Err(self.err(
+                                        n,
+                                        "SYS / # / OBS TYPES",
+                                        "as many types as the count gives",
+                                        col(line, 0, 60),
+                                    ));
+                                }
                                 v3_gps.push(t.to_string());
                             }
                         }
@@ -369,6 +477,23 @@ impl<'a> Parser<'a> {
         }
         if h.version >= 3.0 {
             h.gps_obs_types = v3_gps;
+        }
+        let declared = if h.version >= 3.0 {
+            self.sys_counts
+                .iter()
+                .find(|(s, _)| *s == 'G')
+                .map(|(_, c)| *c)
+        } else {
+            v2_count
+        };
+        if let Some(c) = declared.filter(|c| *c != h.gps_obs_types.len()) {
+            return Err(ObsError::Parse {
+                path: self.path.to_path_buf(),
+                line: self.pos,
+                field: "OBS TYPES",
+                expected: "as many GPS observation types as the count gives",
+                found: format!("{} types for a count of {c}", h.gps_obs_types.len()),
+            });
         }
         if h.gps_obs_types.is_empty() {
             return Err(self.err(
@@ -396,19 +521,34 @@ impl<'a> Parser<'a> {
         Ok(GpsTime::from_utc(cal, 0))
     }
 
-    /// Read one 16-column observation field at `start` of `line`.
+    /// Read one 16-column observation field at `start` of line `n`: a blank or F14.3 value,
+    /// a blank or 0-7 LLI digit, a blank or 0-9 signal-strength digit.
     fn field(&self, n: usize, line: &str, start: usize) -> Result<Field, ObsError> {
         let v = col(line, start, 14);
         let value = if v.trim().is_empty() {
             None
+        } else if !is_f14_3(v) {
+            return Err(self.err(
+                n,
+                "observation value",
+                "a number written F14.3 (right-justified, three decimals)",
+                v,
+            ));
         } else {
             Some(self.float(n, v, "observation value")?)
         };
-        let lli_s = col(line, start + 14, 1);
-        let lli = match lli_s.trim() {
-            "" => 0,
-            s => self.num::<u8>(n, s, "LLI", "a digit 0-7")? & 0x07,
+        let lli = match col(line, start + 14, 1) {
+            "" | " " => 0,
+            s => match s.as_bytes()[0] {
+                d @ b'0'..=b'7' => d - b'0',
+                _ => return Err(self.err(n, "LLI", "a digit 0-7 or blank", s)),
+            },
         };
+        match col(line, start + 15, 1) {
+            "" | " " => {}
+            s if s.as_bytes()[0].is_ascii_digit() => {}
+            s => return Err(self.err(n, "signal strength", "a digit 0-9 or blank", s)),
+        }
         Ok(Field { value, lli })
     }
 
@@ -429,179 +569,425 @@ impl<'a> Parser<'a> {
         })
     }
 
-    fn next_line(&mut self, field: &'static str) -> Result<(usize, &'a str), ObsError> {
-        let n = self.pos;
-        match self.lines.get(n) {
-            Some(&l) => {
-                self.pos += 1;
-                Ok((n, l))
-            }
-            None => Err(self.err(n, field, "another record line", "end of file")),
-        }
-    }
-
     /// Satellite identifier `A1,I2` (blank system means GPS in version 2).
     fn sat_id(&self, n: usize, s: &str) -> Result<(char, u8), ObsError> {
         let sys = s.chars().next().unwrap_or(' ');
         let sys = if sys == ' ' { 'G' } else { sys };
-        let num: u8 = self.num(n, col(s, 1, 2), "satellite number", "two digits")?;
+        if !sys.is_ascii_uppercase() {
+            return Err(self.err(n, "satellite system", "a system letter", s));
+        }
+        let num = col(s, 1, 2);
+        if num.len() != 2 || !num.bytes().all(|b| b == b' ' || b.is_ascii_digit()) {
+            return Err(self.err(n, "satellite number", "two digits", s));
+        }
+        let num: u8 = self.num(n, num, "satellite number", "two digits")?;
         Ok((sys, num))
     }
 
-    fn epochs_v2(
-        &mut self,
-        map: &ObsMap,
-        n_types: usize,
-    ) -> Result<Vec<ObservationEpoch>, ObsError> {
-        let mut out = Vec::new();
-        let lines_per_sat = n_types.div_ceil(5);
-        let mut fields = vec![Field::default(); n_types];
-        while self.pos < self.lines.len() {
-            let (n, line) = self.next_line("epoch")?;
-            if line.trim().is_empty() {
-                continue;
-            }
-            let flag: u8 = match col(line, 28, 1).trim() {
-                "" => 0,
-                s => self.num(n, s, "epoch flag", "a digit 0-6")?,
-            };
-            let count: usize =
-                self.num(n, col(line, 29, 3), "number of satellites", "an integer")?;
-            if (2..=5).contains(&flag) {
-                // Event records: `count` header-type lines follow.
-                for _ in 0..count {
-                    self.next_line("event record")?;
-                }
-                continue;
-            }
-            if flag > 6 {
-                return Err(self.err(n, "epoch flag", "a digit 0-6", col(line, 28, 1)));
-            }
-            let yy: i32 = self.num(n, col(line, 0, 3), "epoch year", "two digits")?;
-            let year = if yy < 80 { 2000 + yy } else { 1900 + yy };
-            let mut f = [0u32; 4];
-            for (i, v) in f.iter_mut().enumerate() {
-                *v = self.num(
-                    n,
-                    col(line, 3 + 3 * i, 3),
-                    "epoch month/day/hour/minute",
-                    "an integer",
-                )?;
-            }
-            let sec = self.float(n, col(line, 15, 11), "epoch second")?;
-            let t = self.calendar(n, year, f, sec, "epoch time")?;
-            let mut sats = Vec::with_capacity(count);
-            let mut cur = line;
-            let mut cur_n = n;
-            for k in 0..count {
-                if k > 0 && k % 12 == 0 {
-                    let (cn, cl) = self.next_line("satellite list continuation")?;
-                    cur = cl;
-                    cur_n = cn;
-                }
-                let s = col(cur, 32 + 3 * (k % 12), 3);
-                sats.push(self.sat_id(cur_n, s)?);
-            }
-            let mut epoch = ObservationEpoch {
-                t_rx: t,
-                sample: None,
-                sats: Vec::with_capacity(count),
-            };
-            for &(sys, num) in &sats {
-                fields.iter_mut().for_each(|f| *f = Field::default());
-                for l in 0..lines_per_sat {
-                    let (on, ol) = self.next_line("observation record")?;
-                    for j in 0..5 {
-                        let idx = l * 5 + j;
-                        if idx < n_types {
-                            fields[idx] = self.field(on, ol, 16 * j)?;
-                        }
-                    }
-                }
-                if flag == 6 {
-                    continue;
-                }
-                if sys == 'G' {
-                    if let Some(obs) = Prn::new(num).and_then(|p| self.sat_obs(p, &fields, map)) {
-                        epoch.sats.push(obs);
-                    }
-                }
-            }
-            if flag != 6 {
-                out.push(epoch);
-            }
-        }
-        Ok(out)
+    fn is_blank(&self, n: usize) -> bool {
+        self.lines[n].trim().is_empty()
     }
 
-    fn epochs_v3(
-        &mut self,
-        map: &ObsMap,
-        n_types: usize,
-    ) -> Result<Vec<ObservationEpoch>, ObsError> {
-        let mut out = Vec::new();
-        let mut fields = vec![Field::default(); n_types];
-        while self.pos < self.lines.len() {
-            let (n, line) = self.next_line("epoch")?;
-            if line.trim().is_empty() {
-                continue;
+    /// Note damage: an error in [`OnDamage::Fail`] mode, a skipped record otherwise.
+    fn damaged(&mut self, err: ObsError, dropped: Dropped) -> Result<(), ObsError> {
+        match self.on_damage {
+            OnDamage::Fail => Err(err),
+            OnDamage::Skip => {
+                let line = match &err {
+                    ObsError::Parse { line, .. } => *line,
+                    _ => 0,
+                };
+                self.skipped.push(Skipped {
+                    line,
+                    dropped,
+                    error: err.to_string(),
+                });
+                Ok(())
             }
-            if col(line, 0, 1) != ">" {
-                return Err(self.err(
-                    n,
-                    "epoch record",
-                    "a line starting with '>'",
-                    col(line, 0, 20),
-                ));
+        }
+    }
+
+    /// Parse an epoch time from line `n`: `year_w` columns of year at `year_at` followed by
+    /// month, day, hour, minute as ` I2` each and the seconds as F11.7; every separator blank.
+    fn epoch_time(&self, n: usize, year_at: usize, year_w: usize) -> Result<GpsTime, ObsError> {
+        let line = self.lines[n];
+        let year_s = col(line, year_at, year_w);
+        let mut year: i32 = self.num(n, year_s, "epoch year", "digits")?;
+        if year_w == 2 {
+            if !(0..100).contains(&year) {
+                return Err(self.err(n, "epoch year", "two digits", year_s));
             }
-            let flag: u8 = match col(line, 31, 1).trim() {
-                "" => 0,
-                s => self.num(n, s, "epoch flag", "a digit 0-6")?,
-            };
-            let count: usize =
-                self.num(n, col(line, 32, 3), "number of satellites", "an integer")?;
-            if (2..=5).contains(&flag) {
-                for _ in 0..count {
-                    self.next_line("event record")?;
+            year += if year < 80 { 2000 } else { 1900 };
+        }
+        let mut f = [0u32; 4];
+        let mut at = year_at + year_w;
+        for v in f.iter_mut() {
+            let s = col(line, at, 3);
+            if !s.starts_with(' ') {
+                return Err(self.err(n, "epoch time", "fields separated by blanks", s));
+            }
+            *v = self.num(n, s, "epoch month/day/hour/minute", "an integer")?;
+            at += 3;
+        }
+        let sec_s = col(line, at, 11);
+        // F11.7: three columns before the point, seven after.
+        if sec_s.len() != 11 || sec_s.as_bytes()[3] != b'.' {
+            return Err(self.err(n, "epoch second", "F11.7 seconds", sec_s));
+        }
+        let sec = self.float(n, sec_s, "epoch second")?;
+        self.calendar(n, year, f, sec, "epoch time")
+    }
+
+    /// Parse the epoch line at `n` (and, in version 2, its satellite-list continuation lines).
+    fn epoch_head(&self, n: usize, layout: Layout) -> Result<EpochHead, ObsError> {
+        let line = self.lines[n];
+        // Column layout: version 3 `>` A1,1X,I4,4(1X,I2.2),F11.7,2X,I1,I3; version 2
+        // 1X,I2.2,4(1X,I2),F11.7,2X,I1,I3,12(A1,I2).
+        let (year_at, year_w, time_w, flag_at) = if layout.v3 {
+            (2, 4, 27, 31)
+        } else {
+            (1, 2, 25, 28)
+        };
+        if layout.v3 && col(line, 0, 1) != ">" {
+            return Err(self.err(
+                n,
+                "epoch record",
+                "a line starting with '>'",
+                col(line, 0, 20),
+            ));
+        }
+        // The column before the year is blank (the first of a version 2 line, the one after
+        // `>` in version 3).
+        if col(line, year_at - 1, 1) != " " {
+            return Err(self.err(
+                n,
+                "epoch record",
+                "a blank column before the year",
+                col(line, 0, 20),
+            ));
+        }
+        let flag: u8 = match col(line, flag_at, 1) {
+            "" | " " => 0,
+            s => match s.as_bytes()[0] {
+                d @ b'0'..=b'6' => d - b'0',
+                _ => return Err(self.err(n, "epoch flag", "a digit 0-6", s)),
+            },
+        };
+        let gap = col(line, year_at + time_w, flag_at - year_at - time_w);
+        if !gap.trim().is_empty() {
+            return Err(self.err(n, "epoch record", "blanks before the epoch flag", gap));
+        }
+        let count: usize = self.num(
+            n,
+            col(line, flag_at + 1, 3),
+            "number of satellites",
+            "an integer",
+        )?;
+        let event = (2..=5).contains(&flag);
+        let t = if event && col(line, year_at, time_w).trim().is_empty() {
+            None
+        } else {
+            Some(self.epoch_time(n, year_at, year_w)?)
+        };
+        let mut head = EpochHead {
+            line: n,
+            flag,
+            count,
+            t,
+            sats: Vec::new(),
+            next: n + 1,
+        };
+        if event || layout.v3 {
+            return Ok(head);
+        }
+        // Version 2 satellite list: 12 a line from column 33, continued on lines whose first
+        // 32 columns are blank; the rest of the list field (to column 68) must be blank.
+        let mut cur = n;
+        for k in 0..count {
+            if k > 0 && k % 12 == 0 {
+                cur += 1;
+                let Some(&cl) = self.lines.get(cur) else {
+                    return Err(self.err(
+                        cur,
+                        "satellite list continuation",
+                        "another line",
+                        "end of file",
+                    ));
+                };
+                if !col(cl, 0, 32).trim().is_empty() || cl.len() > 68 {
+                    return Err(self.err(
+                        cur,
+                        "satellite list continuation",
+                        "32 blank columns and up to 12 satellites",
+                        cl,
+                    ));
                 }
+            }
+            let s = col(self.lines[cur], 32 + 3 * (k % 12), 3);
+            head.sats.push(self.sat_id(cur, s));
+        }
+        let used = if count == 0 { 0 } else { (count - 1) % 12 + 1 };
+        let rest = col(self.lines[cur], 32 + 3 * used, 36 - 3 * used);
+        if !rest.trim().is_empty() {
+            return Err(self.err(
+                cur,
+                "satellite list",
+                "as many satellites as the epoch line counts",
+                rest,
+            ));
+        }
+        head.next = cur + 1;
+        Ok(head)
+    }
+
+    /// Index of the first line at or after `from` that parses as an epoch line (or the end).
+    fn next_head(&self, from: usize, layout: Layout) -> usize {
+        (from..self.lines.len())
+            .find(|&j| {
+                (!layout.v3 || self.lines[j].starts_with('>'))
+                    && !self.is_blank(j)
+                    && self.epoch_head(j, layout).is_ok()
+            })
+            .unwrap_or(self.lines.len())
+    }
+
+    /// Number of observation types of system `sys` (version 3), `None` when the header has
+    /// none.
+    fn types_of(&self, sys: char) -> Option<usize> {
+        self.sys_counts
+            .iter()
+            .find(|(s, _)| *s == sys)
+            .map(|(_, c)| *c)
+    }
+
+    /// The fields of one record line `n` that holds `n_fields` observations from column
+    /// `start`; anything after them must be blank.
+    fn record_line(
+        &self,
+        n: usize,
+        start: usize,
+        n_fields: usize,
+        fields: &mut [Field],
+    ) -> Result<(), ObsError> {
+        let line = self.lines[n];
+        let end = start + 16 * n_fields;
+        let after = col(line, end, line.len().saturating_sub(end));
+        if !after.trim().is_empty() {
+            return Err(self.err(
+                n,
+                "observation record",
+                "no more columns than the observation types fill",
+                after,
+            ));
+        }
+        for (j, f) in fields.iter_mut().enumerate().take(n_fields) {
+            *f = self.field(n, line, start + 16 * j)?;
+        }
+        Ok(())
+    }
+
+    /// Could line `n` be a satellite record line (used to tell a damaged epoch line from a
+    /// record line that moved)?
+    fn is_record_line(&self, n: usize, layout: Layout) -> bool {
+        let mut scratch = [Field::default(); 64];
+        if layout.v3 {
+            let Ok((sys, _)) = self.sat_id(n, col(self.lines[n], 0, 3)) else {
+                return false;
+            };
+            match self.types_of(sys) {
+                Some(c) => self
+                    .record_line(n, 3, c.min(scratch.len()), &mut scratch)
+                    .is_ok(),
+                None => false,
+            }
+        } else {
+            self.record_line(n, 0, 5, &mut scratch).is_ok()
+        }
+    }
+
+    /// The observations of one satellite whose record starts at line `first`; `None` for a
+    /// satellite that is not GPS or has no L1 pseudorange.
+    fn sat_record(
+        &self,
+        first: usize,
+        id: &Result<(char, u8), ObsError>,
+        layout: Layout,
+        map: &ObsMap,
+        fields: &mut [Field],
+    ) -> Result<Option<SatObservation>, ObsError> {
+        fields.iter_mut().for_each(|f| *f = Field::default());
+        let (sys, num) = if layout.v3 {
+            self.sat_id(first, col(self.lines[first], 0, 3))?
+        } else {
+            match id {
+                Ok(id) => *id,
+                Err(e) => return Err(self.err_copy(e)),
+            }
+        };
+        if sys != 'G' {
+            return Ok(None);
+        }
+        if layout.v3 {
+            self.record_line(first, 3, layout.n_types, fields)?;
+        } else {
+            for l in 0..layout.lines_per_sat() {
+                let n_fields = (layout.n_types - 5 * l).min(5);
+                self.record_line(first + l, 0, n_fields, &mut fields[5 * l..])?;
+            }
+        }
+        Ok(Prn::new(num).and_then(|p| self.sat_obs(p, fields, map)))
+    }
+
+    fn err_copy(&self, e: &ObsError) -> ObsError {
+        match e {
+            ObsError::Parse {
+                path,
+                line,
+                field,
+                expected,
+                found,
+            } => ObsError::Parse {
+                path: path.clone(),
+                line: *line,
+                field,
+                expected,
+                found: found.clone(),
+            },
+            other => ObsError::Unsupported {
+                path: self.path.to_path_buf(),
+                what: other.to_string(),
+            },
+        }
+    }
+
+    /// All epochs after the header.
+    fn epochs(&mut self, map: &ObsMap, layout: Layout) -> Result<Vec<ObservationEpoch>, ObsError> {
+        let mut out = Vec::new();
+        let mut fields = vec![Field::default(); layout.n_types];
+        let lps = layout.lines_per_sat();
+        let end = self.lines.len();
+        let mut i = self.pos;
+        while i < end {
+            if self.is_blank(i) {
+                i += 1;
                 continue;
             }
-            if flag > 6 {
-                return Err(self.err(n, "epoch flag", "a digit 0-6", col(line, 31, 1)));
-            }
-            let year: i32 = self.num(n, col(line, 1, 5), "epoch year", "four digits")?;
-            let mut f = [0u32; 4];
-            for (i, v) in f.iter_mut().enumerate() {
-                *v = self.num(
-                    n,
-                    col(line, 6 + 3 * i, 3),
-                    "epoch month/day/hour/minute",
-                    "an integer",
-                )?;
-            }
-            let sec = self.float(n, col(line, 18, 11), "epoch second")?;
-            let t = self.calendar(n, year, f, sec, "epoch time")?;
-            let mut epoch = ObservationEpoch {
-                t_rx: t,
-                sample: None,
-                sats: Vec::with_capacity(count),
-            };
-            for _ in 0..count {
-                let (on, ol) = self.next_line("observation record")?;
-                let (sys, num) = self.sat_id(on, col(ol, 0, 3))?;
-                if sys != 'G' || flag == 6 {
+            let head = match self.epoch_head(i, layout) {
+                Ok(h) => h,
+                Err(e) => {
+                    self.damaged(e, Dropped::Epoch)?;
+                    i = self.next_head(i + 1, layout);
                     continue;
                 }
-                for (j, f) in fields.iter_mut().enumerate() {
-                    *f = self.field(on, ol, 3 + 16 * j)?;
+            };
+            if (2..=5).contains(&head.flag) {
+                // Event: `count` header-type records follow; none of them is an epoch line.
+                let stop = (head.next + head.count).min(end);
+                if let Some(j) = (head.next..stop).find(|&j| self.epoch_head(j, layout).is_ok()) {
+                    let e = self.err(
+                        head.line,
+                        "number of special records",
+                        "as many header lines as the event counts",
+                        &format!("an epoch line at line {}", j + 1),
+                    );
+                    self.damaged(e, Dropped::Epoch)?;
+                    i = j;
+                } else if head.next + head.count > end {
+                    let e = self.err(end, "event record", "another record line", "end of file");
+                    self.damaged(e, Dropped::Epoch)?;
+                    i = end;
+                } else {
+                    i = stop;
                 }
-                if let Some(obs) = Prn::new(num).and_then(|p| self.sat_obs(p, &fields, map)) {
-                    epoch.sats.push(obs);
+                continue;
+            }
+            let next = self.next_head(head.next, layout);
+            let need = head.count * lps;
+            let have = next - head.next;
+            if have < need {
+                let e = if next == end {
+                    self.err(
+                        end,
+                        "observation record",
+                        "another record line",
+                        "end of file",
+                    )
+                } else {
+                    self.err(
+                        head.line,
+                        "observation record",
+                        "as many record lines as the listed satellites need",
+                        &format!(
+                            "{have} lines (for {need}) before the epoch line at line {}",
+                            next + 1
+                        ),
+                    )
+                };
+                self.damaged(e, Dropped::Epoch)?;
+                i = next;
+                continue;
+            }
+            // Lines beyond the records: blank, or a damaged epoch line followed by its records
+            // (or by the end of the file). Anything else means record lines were split or
+            // joined: the epoch cannot be read safely.
+            let extra = (head.next + need..next).find(|&j| !self.is_blank(j));
+            if let Some(x) = extra {
+                let damaged_head =
+                    !self.is_record_line(x, layout) && (next == end || next - (x + 1) >= lps);
+                if !damaged_head {
+                    let e = self.err(
+                        x,
+                        "observation record",
+                        "the record lines of the satellites listed in the epoch line",
+                        &format!(
+                            "{} lines (for {need}) after the epoch line at line {}",
+                            next - head.next,
+                            head.line + 1
+                        ),
+                    );
+                    self.damaged(e, Dropped::Epoch)?;
+                    i = next;
+                    continue;
                 }
             }
-            if flag != 6 {
-                out.push(epoch);
+            let mut epoch = head.t.map(|t| ObservationEpoch {
+                t_rx: t,
+                sample: None,
+                sats: Vec::with_capacity(head.count),
+            });
+            let mut first_err = None;
+            let mut n_bad = 0;
+            for q in 0..head.count {
+                let first = head.next + q * lps;
+                let id = head.sats.get(q).map_or(Ok(('G', 0)), |id| match id {
+                    Ok(v) => Ok(*v),
+                    Err(e) => Err(self.err_copy(e)),
+                });
+                match self.sat_record(first, &id, layout, map, &mut fields) {
+                    Ok(Some(obs)) => {
+                        if let Some(ep) = epoch.as_mut() {
+                            ep.sats.push(obs);
+                        }
+                    }
+                    Ok(None) => {}
+                    Err(e) => {
+                        n_bad += 1;
+                        first_err.get_or_insert(e);
+                    }
+                }
             }
+            if let Some(e) = first_err {
+                self.damaged(e, Dropped::Satellites(n_bad))?;
+            }
+            if head.flag != 6 {
+                out.extend(epoch);
+            }
+            if let Some(x) = extra {
+                if let Err(e) = self.epoch_head(x, layout) {
+                    self.damaged(e, Dropped::Epoch)?;
+                }
+            }
+            i = next;
         }
         Ok(out)
     }
@@ -842,7 +1228,7 @@ mod tests {
         );
         // PRN 3: L1 with LLI 1, L2/P2 with LLI 4, Doppler, S1 on the continuation line.
         t.push_str(
-            "  55923622.1601   24767686.375    43647388.2424   24767684.8224     -1234.567\n",
+            "  55923622.1601   24767686.375    43647388.2424   24767684.8224      -1234.567\n",
         );
         t.push_str("        45.000\n");
         t.push_str("   -691177.898    24361933.475\n");
@@ -856,9 +1242,9 @@ mod tests {
         }
         t.push_str(" 05  4  2  0  0 30.0000000  4  1\n");
         t.push_str("                    A COMMENT INSIDE THE DATA               COMMENT\n");
-        t.push_str(" 05  4  2  0  0 30.0000000  0  2G 3 3\n");
+        t.push_str(" 05  4  2  0  0 30.0000000  0  2G 3  3\n");
         t.push_str("  55923622.160    24767686.375\n\n");
-        t.push_str("    -1.000        21000000.000\n\n");
+        t.push_str("        -1.000    21000000.000\n\n");
         t
     }
 
