@@ -824,16 +824,23 @@ impl<'a> Parser<'a> {
                 Err(e) => return Err(self.err_copy(e)),
             }
         };
-        if sys != 'G' {
-            return Ok(None);
-        }
+        // Records of other systems are checked too (damage is reported wherever it is), but
+        // not kept.
         if layout.v3 {
-            self.record_line(first, 3, layout.n_types, fields)?;
+            if sys == 'G' {
+                self.record_line(first, 3, layout.n_types, fields)?;
+            } else if let Some(c) = self.types_of(sys) {
+                let mut scratch = vec![Field::default(); c];
+                self.record_line(first, 3, c, &mut scratch)?;
+            }
         } else {
             for l in 0..layout.lines_per_sat() {
                 let n_fields = (layout.n_types - 5 * l).min(5);
                 self.record_line(first + l, 0, n_fields, &mut fields[5 * l..])?;
             }
+        }
+        if sys != 'G' {
+            return Ok(None);
         }
         Ok(Prn::new(num).and_then(|p| self.sat_obs(p, fields, map)))
     }
@@ -906,8 +913,9 @@ impl<'a> Parser<'a> {
             let have = next - head.next;
             if have < need {
                 let e = if next == end {
+                    // Named at the last line of the file, where it was cut.
                     self.err(
-                        end,
+                        end - 1,
                         "observation record",
                         "another record line",
                         "end of file",
