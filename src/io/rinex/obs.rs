@@ -6,6 +6,9 @@
 //! observation, GPS observation types) and one [`ObservationEpoch`] per epoch with, for each GPS
 //! satellite, the L1 C/A pseudorange (C1/C1C; P1/C1P/C1W when no C/A code is given), L1
 //! carrier phase, L1 Doppler, L1 signal strength and the L1 phase LLI bits.
+//! Damaged records: [`read_obs_with`] with [`OnDamage::Skip`] drops a damaged satellite record
+//! or epoch and reads on (see [`parse_obs_with`] for what counts as damage); the header is
+//! always read strictly.
 //! Units: metres (pseudorange), cycles (phase, grows with range), Hz (Doppler, positive when
 //! approaching), dB-Hz (S1/S1C as recorded), seconds (epochs in GPS time).
 //! References: RINEX 2.11 format description (Gurtner & Estey, IGS 2007), sections 5.1 and
@@ -935,14 +938,18 @@ impl<'a> Parser<'a> {
                 i = next;
                 continue;
             }
-            // Lines beyond the records: blank, or a damaged epoch line followed by its records
-            // (or by the end of the file). Anything else means record lines were split or
-            // joined: the epoch cannot be read safely.
-            let extra = (head.next + need..next).find(|&j| !self.is_blank(j));
+            // Lines beyond the records: blank lines at the end of the file, or a damaged epoch
+            // line right after the records, followed by its own records (or by the end of the
+            // file). Anything else means record lines were split, joined or added (a blank
+            // record line cannot be told from a blank line between epochs): the epoch cannot
+            // be read safely.
+            let extra = (head.next + need < next).then_some(head.next + need);
             if let Some(x) = extra {
-                let damaged_head =
-                    !self.is_record_line(x, layout) && (next == end || next - (x + 1) >= lps);
-                if !damaged_head {
+                let trailing_blanks = next == end && (x..end).all(|j| self.is_blank(j));
+                let damaged_head = !self.is_blank(x)
+                    && !self.is_record_line(x, layout)
+                    && (next == end || next - (x + 1) >= lps);
+                if !(trailing_blanks || damaged_head) {
                     let e = self.err(
                         x,
                         "observation record",
@@ -958,6 +965,7 @@ impl<'a> Parser<'a> {
                     continue;
                 }
             }
+            let extra = extra.filter(|&x| !self.is_blank(x));
             let mut epoch = head.t.map(|t| ObservationEpoch {
                 t_rx: t,
                 sample: None,
@@ -984,10 +992,16 @@ impl<'a> Parser<'a> {
                     }
                 }
             }
+            let all_bad = n_bad > 0 && n_bad == head.count;
             if let Some(e) = first_err {
-                self.damaged(e, Dropped::Satellites(n_bad))?;
+                let dropped = if all_bad {
+                    Dropped::Epoch
+                } else {
+                    Dropped::Satellites(n_bad)
+                };
+                self.damaged(e, dropped)?;
             }
-            if head.flag != 6 {
+            if head.flag != 6 && !all_bad {
                 out.extend(epoch);
             }
             if let Some(x) = extra {
@@ -1305,6 +1319,53 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(msg.contains("observation record"), "{msg}");
+    }
+
+    /// A damaged value drops one satellite; a damaged epoch line drops its epoch only; a split
+    /// record line drops the epoch it is in (never a value read from the wrong columns).
+    #[test]
+    fn skips_damage_by_kind() {
+        let v2 = v2_text();
+        let clean = parse_obs(&v2, Path::new("t")).unwrap();
+        let value = v2.replace("    20000002.000", "    2000x002.000");
+        let r = parse_obs_with(&value, Path::new("t"), OnDamage::Skip).unwrap();
+        assert_eq!(r.value.epochs.len(), 2);
+        assert_eq!(r.value.epochs[0].sats.len(), 11);
+        assert_eq!(r.value.epochs[1], clean.epochs[1]);
+        assert_eq!(r.skipped.len(), 1);
+        assert_eq!(
+            (r.skipped[0].line, r.skipped[0].dropped),
+            (18, Dropped::Satellites(1))
+        );
+        let head = v2.replace(
+            " 05  4  2  0  0 30.0000000  0  2",
+            " 05  4  2  0  0 30.00x0000  0  2",
+        );
+        let r = parse_obs_with(&head, Path::new("t"), OnDamage::Skip).unwrap();
+        assert_eq!(r.value.epochs, clean.epochs[..1]);
+        assert_eq!(r.skipped[0].dropped, Dropped::Epoch);
+        assert!(
+            r.skipped[0].error.contains("epoch second"),
+            "{:?}",
+            r.skipped
+        );
+        let split = v2.replacen("  24767686.375    4", "  24767\n686.375    4", 1);
+        let r = parse_obs_with(&split, Path::new("t"), OnDamage::Skip).unwrap();
+        assert_eq!(r.value.epochs, clean.epochs[1..]);
+        assert_eq!(r.skipped.len(), 1);
+        assert_eq!(r.skipped[0].dropped, Dropped::Epoch);
+        assert!(parse_obs(&split, Path::new("t")).is_err());
+        let v3 = format_obs_v305(&ObsWriterHeader::default(), &sample_epochs());
+        let clean3 = parse_obs(&v3, Path::new("w")).unwrap();
+        let second = v3.match_indices("\n> ").nth(1).unwrap().0 + 1;
+        let bad3 = format!("{}){}", &v3[..second], &v3[second + 1..]);
+        let r = parse_obs_with(&bad3, Path::new("w"), OnDamage::Skip).unwrap();
+        assert_eq!(
+            r.value.epochs,
+            [clean3.epochs[0].clone(), clean3.epochs[2].clone()]
+        );
+        assert_eq!(r.skipped.len(), 1);
+        assert_eq!(r.skipped[0].dropped, Dropped::Epoch);
     }
 
     fn sample_epochs() -> Vec<ObservationEpoch> {
