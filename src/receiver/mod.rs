@@ -80,7 +80,8 @@ pub const DEFAULT_MAX_CHANNELS: usize = 12;
 /// Observation epochs held back while the GPS week is unknown (5 min at 10 Hz); past that
 /// they go out labelled with the reference week.
 pub const MAX_HELD_EPOCHS: usize = 3000;
-/// A channel is checked this long after it starts, s: dropped if it has no bit sync although
+/// A channel is checked this long after it starts, s: dropped if it never phase-locked, or
+/// has no bit sync although
 /// its prompts changed sign at least [`NO_BIT_SYNC_MIN_TRANSITIONS`] times (a strong
 /// acquisition, at or above [`BIT_SYNC_STRONG_CN0_DBHZ`]), or tracks more than
 /// [`DROP_BELOW_ACQ_DB`] below its acquisition C/N0. A channel whose prompts have not changed
@@ -360,6 +361,8 @@ pub enum SatStatus {
     Image { of_prn: u8 },
     /// Started, then dropped: prompt sign changes without a consistent bit edge.
     NoBitSync,
+    /// Started, then dropped: never phase-locked by the deadline.
+    NoPhaseLock,
     /// Started, then dropped: tracking far below its acquisition C/N0.
     WeakerThanAcquired,
     /// Its channel was given to a healthy satellite.
@@ -382,6 +385,10 @@ impl SatStatus {
             SatStatus::NoBitSync => format!(
                 "dropped: {NO_BIT_SYNC_MIN_TRANSITIONS} prompt sign changes but no bit sync (a cross-correlation or false detection)"
             ),
+            SatStatus::NoPhaseLock => {
+                "dropped: no phase lock by the start check (a cross-correlation or false detection)"
+                    .into()
+            }
             SatStatus::WeakerThanAcquired => format!(
                 "dropped: tracked more than {DROP_BELOW_ACQ_DB} dB below its acquisition C/N0"
             ),
@@ -480,6 +487,8 @@ struct Slot {
     checked: bool,
     /// C/N0 sum and count over the second before the check.
     cn0_recent: (f64, usize),
+    /// The channel has been phase-locked at some integration.
+    phase_locked_once: bool,
 }
 
 struct State<'a> {
@@ -724,6 +733,8 @@ pub fn run(
     report.ttff_s = st.ttff.map(|s| (s - start) as f64 / fs);
     report.iono = st.iono;
     report.utc = st.utc;
+    let healths: BTreeMap<u8, Option<u8>> =
+        st.sats.keys().map(|&p| (p, st.health(Prn(p)))).collect();
     report.channels = st
         .sats
         .iter()
@@ -739,7 +750,7 @@ pub fn run(
             subframes_decoded: s.subframes,
             parity_failures: s.parity_failures,
             ephemeris: s.ephemeris,
-            health: s.health,
+            health: s.health.or(healths[&prn]),
             status: s.status,
         })
         .collect();
@@ -931,6 +942,7 @@ impl State<'_> {
             started: *a,
             checked: false,
             cn0_recent: (0.0, 0),
+            phase_locked_once: false,
         };
         let idle = |s: &Slot| !is_active(&s.channel);
         let reuse = slots
@@ -1039,6 +1051,7 @@ impl State<'_> {
                 continue;
             }
             let age_s = (end - slot.started.at) as f64 / fs_hz;
+            slot.phase_locked_once |= slot.output.epochs.iter().any(|e| e.phase_lock);
             if age_s >= CHANNEL_CHECK_S - 1.0 {
                 for e in &slot.output.epochs {
                     if let Some(c) = e.cn0_dbhz {
@@ -1059,6 +1072,9 @@ impl State<'_> {
                 if n > 0 && sum / (n as f64) < slot.started.cn0_dbhz - DROP_BELOW_ACQ_DB {
                     drop = Some(SatStatus::WeakerThanAcquired);
                 }
+            }
+            if drop.is_none() && age_s >= bit_sync_due && !slot.phase_locked_once {
+                drop = Some(SatStatus::NoPhaseLock);
             }
             if drop.is_none() && age_s >= bit_sync_due {
                 if slot.channel.bit_residue().is_some() {
