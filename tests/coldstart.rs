@@ -76,8 +76,11 @@ fn process(sim: &Path, stem: &str, out: &Path, extra: &[&str]) -> Value {
     gnssrx_json(args)
 }
 
-/// The epoch dates (year, month, day) of an obs.rnx, and its TIME OF FIRST OBS date.
-fn obs_dates(obs: &Path) -> (Vec<(i32, u32, u32)>, (i32, u32, u32)) {
+/// A calendar date: year, month, day.
+type Date = (i32, u32, u32);
+
+/// The epoch dates of an obs.rnx, and its TIME OF FIRST OBS date.
+fn obs_dates(obs: &Path) -> (Vec<Date>, Date) {
     let text = std::fs::read_to_string(obs).unwrap();
     let date = |l: &str| {
         let f: Vec<&str> = l.split_whitespace().collect();

@@ -29,6 +29,9 @@ const MIN_FIXES: u64 = 200;
 /// weighting (RTKLIB: its error model per elevation; gnssrx: elevation weights). Measured
 /// 0.14 m; a misread observable or ephemeris field makes metres to kilometres.
 const MAX_RTKLIB_POSITION_DIFF_M: f64 = 0.3;
+/// Receive time (s of week) by which subframe 4 page 18 (the Klobuchar page: subframe 4 of
+/// the frame that starts at 518 760 s) has been received, with the travel time.
+const IONO_PAGE_RECEIVED_TOW_S: f64 = 518_784.2;
 /// Observation values written with three decimals (RINEX F14.3).
 const MAX_OBS_ROUNDTRIP: f64 = 1.5e-3;
 
@@ -138,7 +141,11 @@ fn rtklib_solves_the_process_outputs_like_gnssrx() {
     let ours = raw_solutions(&rx.join("pvt.csv"));
     assert!(!ours.is_empty());
     let mut worst: f64 = 0.0;
-    for (tow, p) in &ours {
+    let mut compared = 0;
+    // Before subframe 4 page 18 arrives gnssrx uses the default Klobuchar coefficients and
+    // RTKLIB the broadcast ones of nav.rnx's header: compare from then on.
+    for (tow, p) in ours.iter().filter(|(t, _)| *t >= IONO_PAGE_RECEIVED_TOW_S) {
+        compared += 1;
         // RTKLIB prints the solution time (receiver time minus clock bias) to 1 ms.
         let r = rtk
             .iter()
@@ -150,10 +157,8 @@ fn rtklib_solves_the_process_outputs_like_gnssrx() {
             .sqrt();
         worst = worst.max(d);
     }
-    eprintln!(
-        "RTKLIB vs gnssrx: {} common epochs, worst 3-D difference {worst:.3} m",
-        ours.len()
-    );
+    eprintln!("RTKLIB vs gnssrx: {compared} common epochs, worst 3-D difference {worst:.3} m");
+    assert!(compared >= 100, "{compared} epochs compared");
     assert!(worst <= MAX_RTKLIB_POSITION_DIFF_M, "{worst} m");
 }
 

@@ -29,8 +29,8 @@ use gnssrx::units::SampleIndex;
 use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 
-/// The ICD's pi for semicircles (IS-GPS-200 20.3.3.4.3).
-const GPS_PI: f64 = 3.141_592_653_589_8;
+/// The ICD's pi for semicircles (IS-GPS-200 20.3.3.4.3), as the LNAV table uses it.
+use gnssrx::navdata::lnav::table::GPS_PI;
 /// Relative print precision of a RINEX D19.12 value (12 significant digits, with margin).
 const RINEX_RELATIVE_PRECISION: f64 = 1e-11;
 /// rnx2rtkp's single-point position from nav.rnx and the simulator's truth pseudoranges

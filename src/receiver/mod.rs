@@ -18,7 +18,9 @@
 //! solution's clock bias steers the observables' time tag in whole milliseconds
 //! ([`ObservablesBuilder::steer_clock`]). With an
 //! assisting navigation file the first fix comes as soon as the time of week is known;
-//! otherwise once four satellites have decoded subframes 1-3.
+//! otherwise once four healthy satellites have decoded subframes 1-3 (the frame decoder
+//! synchronises on the first subframe whose ten words pass parity, and the channels replay
+//! the bits since phase lock at bit sync, so no subframe is lost to a late bit sync).
 //!
 //! Channel management: a channel that loses lock re-acquires in a narrow window by itself
 //! (tracking's local search, for up to `max_attempts x interval_ms` of the tracking
@@ -31,6 +33,22 @@
 //! thread count. A channel started this way gives observations only from its first TOW anchor
 //! (its slot's old anchor is not valid for the new code-period count), and its first
 //! observation carries the loss-of-lock flag.
+//!
+//! Time tags and the week: the receive time comes from the first TOW anchor; its week is the
+//! one of the first subframe 1 decoded on any channel ([`FrameDecoder::subframe1_time`]), or
+//! of an assisting ephemeris. Until then the observation epochs are held (at most
+//! [`MAX_HELD_EPOCHS`]), then sent out relabelled, so no epoch carries the reference week when
+//! the signal says otherwise ([`RunReport::week_source`]). The solver starts with the default
+//! Klobuchar coefficients until subframe 4 page 18 (or the assisting file) gives the broadcast
+//! ones.
+//!
+//! Channel allocation and checks: healthy satellites first (health from the assisting file or
+//! a decoded subframe 1); a known-unhealthy satellite keeps a channel only until a healthy
+//! detection needs it. Detections that are cross-correlation images of a stronger signal
+//! ([`images`]) get no channel. [`CHANNEL_CHECK_S`] after it starts, a channel that never
+//! phase-locked, shows sign changes without a bit edge, or tracks far below its acquisition
+//! C/N0 is dropped. Every satellite found is reported with its [`SatStatus`]; when no fix
+//! comes, [`RunReport::no_fix_reason`] says why.
 //!
 //! Assisted start: with a navigation file the ephemerides are known, so only the time of week
 //! is missing. The LNAV decoder synchronises on two preambles 300 bits apart (up to 12 s);
@@ -1045,8 +1063,7 @@ impl State<'_> {
     /// constants): a channel without bit sync, or tracking far below its acquisition C/N0, is
     /// a false or cross-correlation detection and is dropped.
     fn check_channels(&mut self, slots: &mut [Slot], end: SampleIndex, fs_hz: f64) {
-        for k in 0..slots.len() {
-            let slot = &mut slots[k];
+        for (k, slot) in slots.iter_mut().enumerate() {
             if slot.checked || !is_active(&slot.channel) {
                 continue;
             }

@@ -299,7 +299,7 @@ mod empty_pages_tests {
                     "subframe {id} of frame {frame}: words 3-10 not all zero bits"
                 );
                 // The full pages do carry data there (so the check above means something).
-                assert!(full[words_3_10].iter().any(|&b| b == -1));
+                assert!(full[words_3_10].contains(&-1));
             }
         }
         let events = decode_all(eph.prn, start, &empty);

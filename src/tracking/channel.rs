@@ -23,6 +23,10 @@
 //! sync), and in `BitSynced` a phase-lock failure first becomes a "weak lock" (loops and bits
 //! carry on, carrier phase flagged) for `weak_lock_max_ms` before the pull-in restarts.
 //!
+//! Bit sync late in a lock (data without transitions at first, or a weak signal) loses no
+//! data: the phase-locked 1 ms prompts since lock are kept (up to 12 s) and, once the edge is
+//! known, demodulated into bits at once, ahead of the live ones.
+//!
 //! The loops are separate from the correlator: [`TrackingChannel::integrate`] takes any
 //! [`NcoCommand`] (vector / ultra-tight steering), and [`TrackingChannel::process`] is the
 //! scalar-loop driver that produces the command from the discriminators.
