@@ -2,7 +2,7 @@
 //! synthesis per sample, strapdown INS update per sample, receiver clock evaluation.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use gnssrx::deep::ins::Strapdown;
+use gnssrx::inertial::strapdown::Strapdown;
 use gnssrx::sim::clock::{ClockConfig, ReceiverClock};
 use gnssrx::sim::imu::{ideal_sample, nav_state, synthesize_ideal};
 use gnssrx::sim::trajectory::TrajectoryConfig;

@@ -9,6 +9,7 @@ pub mod cli;
 pub mod deep;
 pub mod dsp;
 pub mod frames;
+pub mod inertial;
 pub mod io;
 pub mod navdata;
 pub mod observables;

@@ -4,8 +4,8 @@
 //! position to under 0.5 m over its 60 s (issue 3, item 8). A second profile (S-turns plus
 //! speed changes and a pull-up) checks off-grid segment boundaries and the IMU error model.
 
-use gnssrx::deep::imu::{read_csv, write_csv, ImuGrade};
-use gnssrx::deep::ins::Strapdown;
+use gnssrx::inertial::imu::{read_csv, write_csv, ImuGrade};
+use gnssrx::inertial::strapdown::Strapdown;
 use gnssrx::sim::imu::{nav_state, synthesize, synthesize_ideal, ImuConfig};
 use gnssrx::sim::scenario::Scenario;
 use gnssrx::sim::trajectory::{Trajectory, TrajectoryConfig, STANDARD_GRAVITY_M_S2};
@@ -193,7 +193,7 @@ fn turn_on_biases_propagate_as_expected() {
             errors: Some(errors),
         };
         let (_, measured) = synthesize(tr.as_ref(), DURATION_S, &imu, 42).unwrap();
-        let model = gnssrx::deep::imu::ImuErrorModel::new(&errors, 42).unwrap();
+        let model = gnssrx::inertial::imu::ImuErrorModel::new(&errors, 42).unwrap();
         let mut ins = Strapdown::new(nav_state(&tr.state(0.0)));
         for s in &measured {
             ins.update(s);

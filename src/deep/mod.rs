@@ -1,15 +1,8 @@
-//! Deep integration: inertial sensor models, strapdown inertial navigation and (in later work)
-//! the filters that couple them with GNSS tracking.
+//! Deep integration: the navigation filters that couple GNSS with inertial navigation (loose,
+//! tight) and steer the tracking channels (vector, ultra-tight).
 //!
-//! Inputs: IMU samples ([`imu::ImuSample`]: delta-velocity and delta-angle increments in body
-//! axes), an initial position/velocity/attitude.
-//! Outputs: navigation states ([`ins::NavState`]) in ECEF.
-//! Units: SI (s, m, m/s, rad); conventional sensor units (deg/sqrt(h), micro-g, ppm) only in
-//! error-model configuration.
+//! Inputs: IMU samples and strapdown states from [`crate::inertial`], GNSS measurements.
+//! Outputs: navigation solutions and NCO commands.
+//! Units: SI (s, m, m/s, rad).
 //! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
-//! Systems*, 2nd ed. (2013), ch. 4 (inertial sensors and their errors) and ch. 5 (inertial
-//! navigation); Savage, "Strapdown inertial navigation integration algorithm design", J.
-//! Guidance, Control and Dynamics 21(1-2), 1998.
-
-pub mod imu;
-pub mod ins;
+//! Systems*, 2nd ed. (2013), ch. 14 (INS/GNSS integration) and ch. 16 (deep integration).

@@ -6,7 +6,7 @@
 //! Outputs: [`ImuSample`]s at `t_k = k / rate_hz`, k = 1..=N, each holding the integrals over
 //! `(t_k - dt, t_k]` of
 //! - the specific force in body axes, `f_b = C_e^b (a_e + 2 w_ie x v_e - g(r_e))` with `g` the
-//!   WGS-84 normal gravity of [`crate::deep::ins::normal_gravity_ecef`] (gravitation plus
+//!   WGS-84 normal gravity of [`crate::inertial::strapdown::normal_gravity_ecef`] (gravitation plus
 //!   centrifugal; this is Groves eq. 5.35 rearranged), and
 //! - the angular rate of the body with respect to inertial space in body axes
 //!   ([`crate::sim::trajectory::BodyState::angular_rate_rad_s`]).
@@ -22,9 +22,9 @@
 //! Systems*, 2nd ed., sec. 2.5 (kinematics, Coriolis and centrifugal terms), 4.1-4.2 (what
 //! accelerometers and gyros measure), 5.2.
 
-use crate::deep::imu::{ImuError, ImuErrorConfig, ImuErrorModel, ImuGrade, ImuSample};
-use crate::deep::ins::{normal_gravity_ecef, NavState};
 use crate::frames::OMEGA_EARTH_RAD_S;
+use crate::inertial::imu::{ImuError, ImuErrorConfig, ImuErrorModel, ImuGrade, ImuSample};
+use crate::inertial::strapdown::{normal_gravity_ecef, NavState};
 use crate::sim::trajectory::{BodyState, Trajectory};
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -41,7 +41,7 @@ const QUAD_SUBINTERVALS: usize = 4;
 /// [imu]
 /// rate_hz = 200.0
 /// grade = "tactical"      # ideal | consumer | automotive | tactical | navigation
-/// # or, instead of grade, every field of deep::imu::ImuErrorConfig under [imu.errors]
+/// # or, instead of grade, every field of inertial::imu::ImuErrorConfig under [imu.errors]
 /// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

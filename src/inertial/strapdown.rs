@@ -31,8 +31,8 @@
 //! integration); P. G. Savage, "Strapdown inertial navigation integration algorithm design",
 //! J. Guidance, Control, and Dynamics 21(1) and 21(2), 1998; NIMA TR8350.2 (WGS-84 constants).
 
-use crate::deep::imu::ImuSample;
 use crate::frames::{enu_rotation, Ecef, Position, Vector, OMEGA_EARTH_RAD_S, WGS84_A_M, WGS84_F};
+use crate::inertial::imu::ImuSample;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// WGS-84 equatorial normal gravity, m/s^2 (NIMA TR8350.2 Table 3.4).

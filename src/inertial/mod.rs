@@ -1,0 +1,15 @@
+//! Inertial navigation: IMU samples and sensor error models with grade presets, IMU files, and
+//! strapdown mechanisation in the ECEF frame.
+//!
+//! Inputs: IMU samples ([`imu::ImuSample`]: delta-velocity and delta-angle increments in body
+//! axes), an initial position/velocity/attitude.
+//! Outputs: navigation states ([`strapdown::NavState`]) in ECEF.
+//! Units: SI (s, m, m/s, rad); conventional sensor units (deg/sqrt(h), micro-g, ppm) only in
+//! error-model configuration.
+//! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
+//! Systems*, 2nd ed. (2013), ch. 4 (inertial sensors and their errors) and ch. 5 (inertial
+//! navigation); Savage, "Strapdown inertial navigation integration algorithm design", J.
+//! Guidance, Control and Dynamics 21(1-2), 1998.
+
+pub mod imu;
+pub mod strapdown;
