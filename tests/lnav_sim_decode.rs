@@ -23,7 +23,7 @@ use gnssrx::signal::Prn;
 use gnssrx::sim::run::Simulation;
 use gnssrx::sim::scenario::Scenario;
 use gnssrx::sim::truth::{sat_truth_at, AntennaTruth};
-use gnssrx::tracking::channel::{ChannelOutput, ChannelState};
+use gnssrx::tracking::{ChannelOutput, ChannelState};
 use gnssrx::units::SPEED_OF_LIGHT_M_S;
 use num_complex::Complex32;
 use std::collections::BTreeMap;

@@ -38,6 +38,7 @@ fn track_cli_writes_channels() {
         json: false,
         obs_interval_ms: 100,
         ref_week: 2200,
+        tracking: Default::default(),
     };
     assert_eq!(run(args).unwrap(), Outcome::Done);
     for (prn, cn0_ref) in POCKETSDR_CN0 {

@@ -7,8 +7,9 @@
 
 use gnssrx::acquisition::{AcqConfig, Acquirer};
 use gnssrx::io::{SampleFormat, SampleSource, SourceConfig};
+use gnssrx::receiver::pump::Runner;
 use gnssrx::signal::Prn;
-use gnssrx::tracking::{ChannelConfig, ChannelInit, Runner, TrackingEpoch};
+use gnssrx::tracking::{ChannelConfig, ChannelInit, TrackingEpoch};
 use gnssrx::units::SampleIndex;
 
 /// PocketSDR's detections (README): PRN, Doppler (Hz), C/N0 (dB-Hz).

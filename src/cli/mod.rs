@@ -16,6 +16,7 @@ pub mod simulate;
 pub mod solve;
 pub mod source_args;
 pub mod track;
+pub mod tracking_args;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -15,6 +15,7 @@ use crate::cli::solve::{
     reference_from_args, ArgError, OnOff, PvtCsvWriter, RaimCounts, SummaryPosition, TropoArg,
 };
 use crate::cli::source_args::SourceArgs;
+use crate::cli::tracking_args::TrackingArgs;
 use crate::cli::{print_json, CliError, Outcome};
 use crate::frames::{Ecef, Position, Vector};
 use crate::io::rinex::nav::{write_nav, NavFile};
@@ -23,7 +24,7 @@ use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
-use crate::receiver::{ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
+use crate::receiver::{Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
 use crate::report::nmea::NmeaWriter;
@@ -43,12 +44,20 @@ const DEFAULT_LEAP_SECONDS: i32 = 18;
 /// whatever the file length).
 const MAX_PLOT_POINTS: usize = 4096;
 
-/// Tracking architecture. Vector and ultra-tight modes arrive with the deep-integration work.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Mode {
+/// Tracking architecture (`receiver::Mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ModeArg {
     /// Independent scalar DLL/PLL/FLL loops per channel.
     Scalar,
+}
+
+impl ModeArg {
+    /// The receiver's mode.
+    pub fn mode(self) -> Mode {
+        match self {
+            ModeArg::Scalar => Mode::Scalar,
+        }
+    }
 }
 
 #[derive(Args, Debug, Clone)]
@@ -63,7 +72,9 @@ pub struct ProcessArgs {
     pub nav: Option<PathBuf>,
     /// Tracking architecture.
     #[arg(long, value_enum, default_value = "scalar")]
-    pub mode: Mode,
+    pub mode: ModeArg,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
     /// Satellites to search for: PRNs and ranges, e.g. 1-32 or 3,7,10-12.
     #[arg(long, value_name = "LIST", default_value = "1-32")]
     pub prn: String,
@@ -572,6 +583,10 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         prns: prns.clone(),
         obs_interval_ms: args.obs_interval_ms,
         max_channels: args.max_channels,
+        mode: args.mode.mode(),
+        tracking: args
+            .tracking
+            .apply(ReceiverConfig::new(reference_week).tracking),
         pvt: Some(pvt.clone()),
         smoothing,
         ..ReceiverConfig::new(reference_week)
@@ -729,7 +744,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             duration_s: src.duration_s(),
         },
         config: ConfigSummary {
-            mode: args.mode,
+            mode: report.mode,
             nav: args.nav.as_ref().map(|p| p.display().to_string()),
             prns: prns.iter().map(|p| p.0).collect(),
             obs_interval_ms: args.obs_interval_ms,

@@ -16,6 +16,7 @@
 //! files.
 
 use crate::cli::source_args::SourceArgs;
+use crate::cli::tracking_args::TrackingArgs;
 use crate::cli::{print_json, CliError, Outcome};
 use crate::io::SampleSource;
 use crate::navdata::lnav::NavEvent;
@@ -59,6 +60,8 @@ pub struct TrackArgs {
     /// 2022; any week within +-511 of the truth resolves correctly)
     #[arg(long = "ref-week", value_name = "WEEK", default_value_t = 2200)]
     pub ref_week: i32,
+    #[command(flatten)]
+    pub tracking: TrackingArgs,
 }
 
 /// Bad `track` input.
@@ -262,6 +265,7 @@ pub fn run(args: TrackArgs) -> Result<Outcome, CliError> {
     cfg.block_ms = BLOCK_MS;
     cfg.pvt = None;
     cfg.smoothing = None;
+    cfg.tracking = args.tracking.apply(cfg.tracking);
     let mut sink = TrackSink {
         fs_hz: fs,
         out: &args.out,

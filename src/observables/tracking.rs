@@ -85,7 +85,9 @@ impl ChannelSnapshot {
             phase_locked: ch.phase_locked(),
             code_locked: !matches!(
                 ch.state(),
-                crate::tracking::ChannelState::Lost | crate::tracking::ChannelState::Idle
+                crate::tracking::ChannelState::Lost
+                    | crate::tracking::ChannelState::Coasting
+                    | crate::tracking::ChannelState::Idle
             ),
         }
     }

@@ -1,51 +1,66 @@
-//! One tracking channel: correlator + scalar loops + lock/C/N0 + bit sync + state machine.
+//! One tracking channel: measurement (correlations -> discriminators with their noise, C/N0,
+//! lock, bit sync, bits, state machine) plus a steering that turns the measurements into the
+//! next NCO command.
 //!
-//! Inputs: an acquisition result ([`ChannelInit`]: sample, code phase, Doppler) and sample
-//! blocks in order. Outputs: one [`TrackingEpoch`] per integration and [`HardBit`]s (with the
-//! sample at which each bit starts) for the LNAV frame decoder.
+//! Inputs: an acquisition result ([`ChannelInit`]: sample, code phase, Doppler), sample blocks
+//! in order, and in vector mode the external commands ([`VectorCommand`]). Outputs: one
+//! [`TrackingEpoch`] per integration (the measurement) and [`HardBit`]s (with the sample at
+//! which each bit starts) for the LNAV frame decoder.
 //! Units: chips, chips/s, cycles, Hz, dB-Hz; times as [`SampleIndex`].
 //! References: Kaplan & Hegarty, 3rd ed., chapter 8 (FLL-assisted PLL pull-in, carrier-aided
-//! DLL, lock detectors, bit synchronisation); IS-GPS-200 20.3.2 (bit timing).
+//! DLL, lock detectors, bit synchronisation) and section 9.3 (vector tracking: the navigation
+//! filter closes the code loops, a residual PLL keeps the carrier phase); IS-GPS-200 20.3.2
+//! (bit timing).
 //!
-//! States: `PullIn` (first a wide first-order FLL alone, then the 3rd-order Costas PLL with a
-//! narrow 2nd-order FLL assist, 1st-order DLL, 1 ms; if bit sync comes first, as for weak
-//! signals, the pull-in continues with bit-aligned 5 ms integrations) -> `Tracking` (PLL
-//! only, 1 ms, bit sync histogram running) -> `BitSynced` (coherent integration up to 20 ms
-//! aligned to bit edges, narrow bandwidths and spacing) ; `Lost` when the signal-present
-//! test fails (NCOs coast at the last frequency while a narrow local search runs every
-//! `reacq.interval_ms`) -> `PullIn` on a hit ; `Idle` after too many failed attempts.
+//! # Steering
+//! [`Steering::Scalar`]: the channel's own loops close on its discriminators (the states
+//! below). [`Steering::Vector`]: an external navigation filter commands the code rate and the
+//! carrier frequency aid; the channel's PLL adds a residual correction to the aid (so the
+//! carrier phase stays the channel's), the DLL is open, and the measurement side (C/N0, lock,
+//! bit sync, bits, the state machine) runs unchanged. A steered channel that fails the
+//! signal-present test goes to `Coasting` instead of `Lost`: its NCOs keep following the
+//! commands, no search runs, and it resumes bit-synchronised (the code was never lost) as soon
+//! as the signal is present again, with its lock count incremented (the carrier phase may
+//! have slipped). [`TrackingChannel::release`] hands it back to its own loops.
+//!
+//! # Scalar states
+//! `PullIn` (first a wide first-order FLL alone, then the 3rd-order Costas PLL with a narrow
+//! 2nd-order FLL assist, 1st-order DLL, 1 ms; if bit sync comes first, as for weak signals,
+//! the pull-in continues with bit-aligned 5 ms integrations) -> `Tracking` (PLL only, 1 ms,
+//! bit sync histogram running) -> `BitSynced` (coherent integration up to 20 ms aligned to bit
+//! edges, narrow bandwidths and spacing) ; `Lost` when the signal-present test fails (NCOs
+//! coast at the last frequency while a narrow local search runs every `reacq.interval_ms`) ->
+//! `PullIn` on a hit ; `Idle` after too many failed attempts.
 //!
 //! Weak signals (noise-reference C/N0 below `weak_cn0_dbhz`, e.g. 30 dB-Hz where a 1 ms
-//! prompt has an SNR of 0 dB): `PullIn` restarts from its initial Doppler with 5 ms
-//! integrations, the narrow PLL and the Costas FLL, and `Tracking` keeps the 5 ms
-//! integrations, so the carrier stays phase-locked while the bit-sync histogram fills from
-//! the 1 ms prompts. The phase-lock detector always works on 10 ms sums (whole bits after bit
-//! sync), and in `BitSynced` a phase-lock failure first becomes a "weak lock" (loops and bits
-//! carry on, carrier phase flagged) for `weak_lock_max_ms` before the pull-in restarts.
+//! prompt has an SNR of 0 dB, [`SignalLevel::Weak`]): `PullIn` restarts from its initial
+//! Doppler with 5 ms integrations, the narrow PLL and the Costas FLL, and `Tracking` keeps the
+//! 5 ms integrations, so the carrier stays phase-locked while the bit-sync histogram fills
+//! from the 1 ms prompts. The phase-lock detector always works on 10 ms sums (whole bits after
+//! bit sync), and in `BitSynced` a phase-lock failure first becomes a weak lock
+//! ([`CarrierLock::Weak`]: loops and bits carry on, carrier phase flagged) for
+//! `weak_lock_max_ms` before the pull-in restarts (never, while steered).
 //!
 //! Bit sync late in a lock (data without transitions at first, or a weak signal) loses no
 //! data: the phase-locked 1 ms prompts since lock are kept (up to 12 s) and, once the edge is
 //! known, demodulated into bits at once, ahead of the live ones.
-//!
-//! The loops are separate from the correlator: [`TrackingChannel::integrate`] takes any
-//! [`NcoCommand`] (vector / ultra-tight steering), and [`TrackingChannel::process`] is the
-//! scalar-loop driver that produces the command from the discriminators.
 
-use crate::dsp::{
-    Correlations, Correlator, CorrelatorConfig, CorrelatorError, NcoCommand, SampleBlock,
-};
+use crate::dsp::{Correlations, Correlator, CorrelatorConfig, NcoCommand, SampleBlock};
 use crate::signal::{Prn, CODE_PERIODS_PER_BIT};
 use crate::tracking::bitsync::BitSync;
 use crate::tracking::cn0::{M2m4, NoiseReferenceCn0, Nwpr};
+use crate::tracking::config::{ChannelConfig, ChannelError};
 use crate::tracking::discriminators as disc;
 use crate::tracking::lock::{Hysteresis, PhaseLockDetector};
 use crate::tracking::loop_filter::{CarrierLoopFilter, CodeLoopFilter, LoopOrder};
-use crate::tracking::reacq::{local_search, ReacqConfig};
+use crate::tracking::measurement::{
+    ChannelOutput, ChannelState, DiscriminatorNoise, HardBit, TrackingEpoch,
+};
+use crate::tracking::reacq::local_search;
 use crate::units::SampleIndex;
 use num_complex::{Complex32, Complex64};
-use std::collections::VecDeque;
-
 use serde::Serialize;
+use std::collections::VecDeque;
 
 /// A wide-FLL reading further than this fraction of the integration rate from the running
 /// average is taken for a data-bit flip (a flip offsets it by 1/(2T); the acquisition hands
@@ -68,185 +83,6 @@ struct PromptRecord {
     period: u64,
     sample: SampleIndex,
     prompt_i: f64,
-}
-
-/// Loop bandwidths, spacing and integration of one channel phase.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct LoopSettings {
-    /// PLL noise bandwidth, Hz.
-    pub pll_bn_hz: f64,
-    /// FLL-assist noise bandwidth, Hz (0: no FLL).
-    pub fll_bn_hz: f64,
-    /// DLL noise bandwidth, Hz.
-    pub dll_bn_hz: f64,
-    /// Early-prompt offset, chips.
-    pub early_offset_chips: f64,
-    /// Coherent integration, ms (code periods).
-    pub coherent_ms: u32,
-}
-
-/// Channel settings (defaults documented per field).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ChannelConfig {
-    /// Sample rate, Hz.
-    pub fs_hz: f64,
-    /// Pull-in: PLL 18 Hz + wide FLL 6 Hz, DLL 3 Hz, 0.5 chip, 1 ms.
-    pub pull_in: LoopSettings,
-    /// After phase lock: PLL 15 Hz, DLL 2 Hz, 0.5 chip, 1 ms.
-    pub track: LoopSettings,
-    /// After bit sync: PLL 10 Hz, DLL 0.5 Hz, 0.2 chip, 20 ms (Bn T = 0.2).
-    pub narrow: LoopSettings,
-    /// FLL-assist bandwidth once the wide FLL has converged, Hz (4).
-    pub fll_narrow_bn_hz: f64,
-    /// The wide FLL (consecutive 1 ms prompts, atan2, range +-500 Hz; a data edge between
-    /// the two prompts gives an outlier, harmless while the error is large) hands over to the
-    /// narrow one (Costas atan, data-insensitive, range +-250 Hz) when the smoothed Costas
-    /// frequency error is below this and the smoothed wide one below four times this, Hz (15).
-    pub fll_wide_exit_hz: f64,
-    /// Coherent integration of the weak-signal pull-in (bit sync found before phase lock), ms
-    /// (5: the Costas FLL's false-lock points are +-1/(2T) = +-100 Hz away, far outside the
-    /// narrow FLL's residual error; 20 ms would put them at +-25 Hz).
-    pub weak_pull_in_coherent_ms: u32,
-    /// Below this noise-reference C/N0 the channel uses its weak-signal settings, dB-Hz (34;
-    /// left again above it plus 4 dB, in `Tracking` only). At 30 dB-Hz a 1 ms prompt has an
-    /// SNR of 0 dB: the 1 ms atan2 FLL then wanders by some 30 Hz rms (uniform discriminator
-    /// output over +-500 Hz through a 6 Hz loop) and the 1 ms Costas PLL slips. The weak
-    /// settings pull in and track with `weak_pull_in_coherent_ms` integrations (not yet
-    /// aligned to bits: a data transition inside one costs amplitude, not phase), the narrow
-    /// PLL and the Costas FLL, restarting from the Doppler the pull-in began with, and keep
-    /// feeding the bit synchroniser from the 1 ms prompts.
-    pub weak_cn0_dbhz: f64,
-    /// Minimum pull-in duration before phase lock is accepted, ms (200).
-    pub min_pull_in_ms: u32,
-    /// Time in `Tracking` before the narrow settings apply (lets the wide DLL converge), ms
-    /// (500).
-    pub min_track_before_narrow_ms: u32,
-    /// Lock-test window, ms (100).
-    pub lock_window_ms: u32,
-    /// Coherent sums the phase-lock detector is formed from before bit sync, ms (10; after
-    /// bit sync it uses whole bits, 20 ms aligned to the edges). Van Dierendonck's NBD/NBP
-    /// is a ratio of narrow-band sums: its spread over a window of total energy E falls with
-    /// the SNR of each sum, sqrt(8 / N) / SNR for N sums, so at 30 dB-Hz a 100 ms window of
-    /// 1 ms sums spreads by 0.14 (and the noise correction of 1 ms sums is as large as the
-    /// signal), of 10 ms sums by 0.045, of 20 ms sums by 0.03. A sum that straddles a data
-    /// transition loses amplitude, not phase, so the ratio stays unbiased.
-    pub pld_coherent_ms: u32,
-    /// After bit sync, a phase-lock failure keeps the loops and the bit-aligned integration
-    /// running ("weak lock": bits are still emitted, so the frame decoder's bit count stays
-    /// continuous; the carrier phase is flagged as not locked) for up to this long before
-    /// falling back to the pull-in, ms (2000).
-    pub weak_lock_max_ms: u32,
-    /// Signal-present threshold on the noise-reference C/N0, dB-Hz (25).
-    pub lock_cn0_dbhz: f64,
-    /// Consecutive failing windows that declare loss of lock (3).
-    pub lost_windows: u32,
-    /// Phase-lock threshold on the noise-corrected cos 2 phi (0.6).
-    pub pld_threshold: f64,
-    /// Window of the reported C/N0 estimators (M2M4 before bit sync, NWPR after), ms (500).
-    pub cn0_window_ms: u32,
-    /// Narrow re-acquisition.
-    pub reacq: ReacqConfig,
-}
-
-impl ChannelConfig {
-    /// Defaults at sample rate `fs_hz`.
-    pub fn new(fs_hz: f64) -> Self {
-        ChannelConfig {
-            fs_hz,
-            pull_in: LoopSettings {
-                pll_bn_hz: 18.0,
-                fll_bn_hz: 6.0,
-                dll_bn_hz: 3.0,
-                early_offset_chips: 0.5,
-                coherent_ms: 1,
-            },
-            track: LoopSettings {
-                pll_bn_hz: 15.0,
-                fll_bn_hz: 0.0,
-                dll_bn_hz: 2.0,
-                early_offset_chips: 0.5,
-                coherent_ms: 1,
-            },
-            narrow: LoopSettings {
-                pll_bn_hz: 15.0,
-                fll_bn_hz: 0.0,
-                dll_bn_hz: 0.5,
-                early_offset_chips: 0.2,
-                coherent_ms: 10,
-            },
-            fll_narrow_bn_hz: 4.0,
-            fll_wide_exit_hz: 15.0,
-            weak_pull_in_coherent_ms: 5,
-            weak_cn0_dbhz: 34.0,
-            min_pull_in_ms: 200,
-            min_track_before_narrow_ms: 500,
-            lock_window_ms: 100,
-            pld_coherent_ms: 10,
-            weak_lock_max_ms: 2000,
-            lock_cn0_dbhz: 25.0,
-            lost_windows: 3,
-            pld_threshold: 0.6,
-            cn0_window_ms: 500,
-            reacq: ReacqConfig::default(),
-        }
-    }
-
-    /// Check the settings.
-    pub fn validate(&self) -> Result<(), ChannelError> {
-        for s in [&self.pull_in, &self.track, &self.narrow] {
-            CorrelatorConfig {
-                fs_hz: self.fs_hz,
-                early_offset_chips: s.early_offset_chips,
-                coherent_periods: s.coherent_ms,
-            }
-            .validate()?;
-            if CODE_PERIODS_PER_BIT % s.coherent_ms != 0 {
-                return Err(ChannelError::CoherentNotDivisor {
-                    coherent_ms: s.coherent_ms,
-                });
-            }
-            if !(s.pll_bn_hz >= 0.0 && s.fll_bn_hz >= 0.0 && s.dll_bn_hz > 0.0) {
-                return Err(ChannelError::Bandwidth);
-            }
-        }
-        for ms in [self.weak_pull_in_coherent_ms, self.pld_coherent_ms] {
-            if ms == 0 || CODE_PERIODS_PER_BIT % ms != 0 {
-                return Err(ChannelError::CoherentNotDivisor { coherent_ms: ms });
-            }
-        }
-        if self.pull_in.coherent_ms != 1 || self.track.coherent_ms != 1 {
-            return Err(ChannelError::CoherentNotDivisor {
-                coherent_ms: self.pull_in.coherent_ms.max(self.track.coherent_ms),
-            });
-        }
-        if self.lock_window_ms < 20 || self.lock_window_ms % 20 != 0 || self.cn0_window_ms % 20 != 0
-        {
-            return Err(ChannelError::Window {
-                window_ms: self.lock_window_ms,
-            });
-        }
-        Ok(())
-    }
-}
-
-/// Invalid channel settings.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum ChannelError {
-    /// A correlator setting is out of range.
-    #[error(transparent)]
-    Correlator(#[from] CorrelatorError),
-    /// Coherent integration must divide a data bit (1, 2, 4, 5, 10, 20 ms; 1 ms before bit
-    /// sync).
-    #[error(
-        "coherent integration {coherent_ms} ms: expected 1, 2, 4, 5, 10 or 20 (1 before bit sync)"
-    )]
-    CoherentNotDivisor { coherent_ms: u32 },
-    /// Bandwidths must be non-negative (DLL positive).
-    #[error("loop bandwidths must be >= 0 Hz (DLL > 0 Hz)")]
-    Bandwidth,
-    /// Windows must be multiples of 20 ms.
-    #[error("lock window {window_ms} ms: expected a multiple of 20 ms")]
-    Window { window_ms: u32 },
 }
 
 /// Where a channel starts: from an acquisition result.
@@ -281,82 +117,73 @@ impl ChannelInit {
     }
 }
 
-/// Channel state.
+/// Which frequency discriminator the scalar pull-in uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum ChannelState {
-    PullIn,
-    Tracking,
-    BitSynced,
-    Lost,
-    Idle,
+pub enum PullInFll {
+    /// First-order four-quadrant FLL alone (range +-500 Hz at 1 ms).
+    Wide,
+    /// The PLL with the narrow, data-insensitive FLL assist.
+    Narrow,
 }
 
-/// Per-integration record.
+/// The settings family by signal level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum SignalLevel {
+    Normal,
+    /// Below `weak_cn0_dbhz`: longer integrations, narrow PLL, Costas FLL.
+    Weak,
+}
+
+/// Carrier lock quality in `BitSynced`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum CarrierLock {
+    /// Phase-locked (or not yet judged).
+    Normal,
+    /// The phase-lock test failed while the signal is present: loops and bits carry on, the
+    /// carrier phase is flagged.
+    Weak,
+}
+
+/// An external filter's command for one channel (vector / ultra-tight tracking).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct TrackingEpoch {
-    pub prn: Prn,
-    /// First sample integrated.
-    pub start: SampleIndex,
-    /// Samples integrated.
-    pub samples: u64,
-    pub prompt_i: f64,
-    pub prompt_q: f64,
-    pub early_power: f64,
-    pub late_power: f64,
-    /// NCO settings used for this integration.
+pub struct VectorCommand {
+    /// Code NCO rate, chips/s (the filter's code Doppler plus its code-phase correction).
     pub code_rate_hz: f64,
-    pub carrier_freq_hz: f64,
-    /// Code phase at the end of the integration (chips in the period) and period count.
-    pub code_phase_chips: f64,
-    pub code_periods: u64,
-    /// Total carrier NCO phase at the end, cycles (grows with Doppler).
-    pub carrier_phase_cycles: f64,
-    /// Discriminator outputs.
-    pub pll_error_cycles: f64,
-    pub fll_error_hz: f64,
-    pub dll_error_chips: f64,
-    /// Reported C/N0 (M2M4 before bit sync, NWPR after), dB-Hz.
-    pub cn0_dbhz: Option<f64>,
-    /// Noise-reference C/N0 of the last lock window (the signal-present test), dB-Hz.
-    pub cn0_noise_ref_dbhz: Option<f64>,
-    /// Noise-corrected phase-lock indicator (cos 2 phi) of the last window.
-    pub pld: Option<f64>,
-    pub phase_lock: bool,
-    pub freq_lock: bool,
-    pub code_lock: bool,
-    pub bit_sync: bool,
-    pub state: ChannelState,
-    /// Increments at every re-lock (cycle-slip / LLI marker).
-    pub lock_count: u32,
+    /// Carrier frequency aid (the filter's Doppler), Hz; the channel's PLL adds its residual.
+    pub carrier_aid_hz: f64,
 }
 
-/// A demodulated data bit.
+/// What drives a channel's NCOs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct HardBit {
-    /// First sample of the bit (a code epoch).
-    pub sample: SampleIndex,
-    /// Global code-period index of the bit's first period.
-    pub period: u64,
-    /// Bit value (sign of the prompt I sum; true = negative). Costas leaves the polarity
-    /// ambiguous: the frame decoder resolves it from the preamble.
-    pub bit: bool,
-    /// Soft value (prompt I sum over the bit, input units).
-    pub soft: f64,
+pub enum Steering {
+    /// The channel's own FLL/PLL/DLL.
+    Scalar,
+    /// An external filter's latest command.
+    Vector(VectorCommand),
 }
 
-/// What [`TrackingChannel::process`] produced for a block (caller-owned, reused).
-#[derive(Debug, Clone, Default)]
-pub struct ChannelOutput {
-    pub epochs: Vec<TrackingEpoch>,
-    pub bits: Vec<HardBit>,
+/// Why a channel refused an external command.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SteerError {
+    /// Only a bit-synchronised, phase-locked channel enters the vector loop.
+    #[error(
+        "channel is {state:?} (phase locked: {phase_locked}): expected BitSynced and phase-locked"
+    )]
+    NotReady {
+        state: ChannelState,
+        phase_locked: bool,
+    },
+    /// A command must be finite with a positive code rate.
+    #[error("command not finite or code rate not positive")]
+    BadCommand,
 }
 
-impl ChannelOutput {
-    /// Empty both lists (keeping their capacity).
-    pub fn clear(&mut self) {
-        self.epochs.clear();
-        self.bits.clear();
-    }
+/// Discriminator outputs of one integration.
+#[derive(Debug, Clone, Copy)]
+struct Discriminators {
+    pll_cycles: f64,
+    fll_hz: f64,
+    dll_chips: f64,
 }
 
 /// One tracking channel (see the module doc).
@@ -367,8 +194,11 @@ pub struct TrackingChannel {
     corr: Correlator,
     nco: NcoCommand,
     state: ChannelState,
+    steering: Steering,
     carrier: CarrierLoopFilter,
     code: CodeLoopFilter,
+    /// The carrier loop's last output in vector mode (added to the aid), Hz.
+    carrier_residual_hz: f64,
     ms_in_state: u64,
     bitsync: BitSync,
     /// Prompts since phase lock while bit sync is pending (replayed as bits once it decides).
@@ -381,9 +211,9 @@ pub struct TrackingChannel {
     pld: PhaseLockDetector,
     pld_sum: Complex64,
     pld_periods: u32,
-    weak: bool,
+    carrier_lock: CarrierLock,
     weak_ms: u64,
-    weak_signal: bool,
+    signal: SignalLevel,
     weak_aligned: bool,
     pull_in_doppler_hz: f64,
     m2m4: M2m4,
@@ -396,9 +226,12 @@ pub struct TrackingChannel {
     cn0_noise_ref: Option<f64>,
     fll_err_avg: f64,
     fll_costas_avg: f64,
-    fll_wide: bool,
+    pull_in_fll: PullInFll,
     prev_prompt: Option<(u64, u32, Complex64)>,
     lock_count: u32,
+    lock_losses: u32,
+    reacquisitions: u32,
+    coasted_ms: u64,
     reacq_buf: Vec<Complex32>,
     reacq_start: Option<(SampleIndex, f64)>,
     reacq_wait_ms: u64,
@@ -406,7 +239,7 @@ pub struct TrackingChannel {
 }
 
 impl TrackingChannel {
-    /// A channel started from `init`.
+    /// A channel started from `init`, on its own loops.
     pub fn new(cfg: &ChannelConfig, init: &ChannelInit) -> Result<Self, ChannelError> {
         cfg.validate()?;
         let p = &cfg.pull_in;
@@ -421,12 +254,13 @@ impl TrackingChannel {
             init.code_phase_chips,
         )?;
         let lw = cfg.lock_window_ms as usize;
-        Ok(TrackingChannel {
+        let mut ch = TrackingChannel {
             cfg: *cfg,
             prn: init.prn,
             corr,
             nco: NcoCommand::carrier_aided(init.doppler_hz, 0.0),
             state: ChannelState::PullIn,
+            steering: Steering::Scalar,
             carrier: CarrierLoopFilter::new(
                 LoopOrder::Third,
                 p.pll_bn_hz,
@@ -434,6 +268,7 @@ impl TrackingChannel {
                 init.doppler_hz,
             ),
             code: CodeLoopFilter::new(LoopOrder::Second, p.dll_bn_hz),
+            carrier_residual_hz: 0.0,
             ms_in_state: 0,
             bitsync: BitSync::default(),
             prompt_history: VecDeque::with_capacity(PROMPT_HISTORY_PERIODS),
@@ -445,9 +280,9 @@ impl TrackingChannel {
             pld: PhaseLockDetector::new(lw),
             pld_sum: Complex64::new(0.0, 0.0),
             pld_periods: 0,
-            weak: false,
+            carrier_lock: CarrierLock::Normal,
             weak_ms: 0,
-            weak_signal: false,
+            signal: SignalLevel::Normal,
             weak_aligned: false,
             pull_in_doppler_hz: init.doppler_hz,
             m2m4: M2m4::new(cfg.cn0_window_ms as usize, 1e-3),
@@ -460,18 +295,19 @@ impl TrackingChannel {
             cn0_noise_ref: None,
             fll_err_avg: 0.0,
             fll_costas_avg: 0.0,
-            fll_wide: true,
+            pull_in_fll: PullInFll::Wide,
             prev_prompt: None,
             lock_count: 0,
+            lock_losses: 0,
+            reacquisitions: 0,
+            coasted_ms: 0,
             reacq_buf: Vec::new(),
             reacq_start: None,
             reacq_wait_ms: 0,
             reacq_attempts: 0,
-        })
-        .map(|mut ch: TrackingChannel| {
-            ch.set_phase(ChannelState::PullIn);
-            ch
-        })
+        };
+        ch.set_phase(ChannelState::PullIn);
+        Ok(ch)
     }
 
     pub fn prn(&self) -> Prn {
@@ -480,9 +316,17 @@ impl TrackingChannel {
     pub fn state(&self) -> ChannelState {
         self.state
     }
-    /// The NCO command the loops will apply next.
+    /// The NCO command applied to the next samples.
     pub fn nco(&self) -> NcoCommand {
         self.nco
+    }
+    /// What drives the NCOs.
+    pub fn steering(&self) -> Steering {
+        self.steering
+    }
+    /// The settings family in use.
+    pub fn signal_level(&self) -> SignalLevel {
+        self.signal
     }
     /// The correlator (exact NCO phases, period count, next sample).
     pub fn correlator(&self) -> &Correlator {
@@ -496,9 +340,25 @@ impl TrackingChannel {
     pub fn cn0_dbhz(&self) -> Option<f64> {
         self.cn0
     }
+    /// Noise-reference C/N0 of the last lock window (the signal-present test), dB-Hz.
+    pub fn cn0_noise_ref_dbhz(&self) -> Option<f64> {
+        self.cn0_noise_ref
+    }
     /// Re-lock count (increments whenever carrier continuity is lost and regained).
     pub fn lock_count(&self) -> u32 {
         self.lock_count
+    }
+    /// Losses of the signal-present test so far (to `Lost` or `Coasting`).
+    pub fn lock_losses(&self) -> u32 {
+        self.lock_losses
+    }
+    /// Narrow re-acquisitions that found the signal again.
+    pub fn reacquisitions(&self) -> u32 {
+        self.reacquisitions
+    }
+    /// Time spent coasting (steered, signal absent) since the channel started, ms.
+    pub fn coasted_ms(&self) -> u64 {
+        self.coasted_ms
     }
     /// True while the carrier phase is continuous and usable (phase lock, not lost).
     pub fn phase_locked(&self) -> bool {
@@ -518,10 +378,51 @@ impl TrackingChannel {
         self.prompt_history.clear();
     }
 
-    /// The correlator seam: integrate with an externally chosen command (vector/ultra-tight
-    /// modes). Returns a completed integration, or `None` when the block is used up.
-    pub fn integrate(&mut self, block: &SampleBlock, nco: &NcoCommand) -> Option<Correlations> {
-        self.corr.integrate(block, nco)
+    /// Apply an external filter's command from the next sample on. A channel on its own loops
+    /// enters the vector loop only when bit-synchronised and phase-locked; its carrier loop
+    /// then carries on as the residual PLL on top of the aid.
+    pub fn steer(&mut self, cmd: VectorCommand) -> Result<(), SteerError> {
+        if !(cmd.code_rate_hz.is_finite()
+            && cmd.code_rate_hz > 0.0
+            && cmd.carrier_aid_hz.is_finite())
+        {
+            return Err(SteerError::BadCommand);
+        }
+        if self.steering == Steering::Scalar {
+            if self.state != ChannelState::BitSynced || !self.phase_locked() {
+                return Err(SteerError::NotReady {
+                    state: self.state,
+                    phase_locked: self.phase_locked(),
+                });
+            }
+            let f = self.carrier.frequency_hz();
+            self.carrier.reset(f - cmd.carrier_aid_hz);
+            self.carrier_residual_hz = self.nco.carrier_freq_hz - cmd.carrier_aid_hz;
+        }
+        self.steering = Steering::Vector(cmd);
+        self.nco = NcoCommand {
+            code_rate_hz: cmd.code_rate_hz,
+            carrier_freq_hz: cmd.carrier_aid_hz + self.carrier_residual_hz,
+        };
+        Ok(())
+    }
+
+    /// Hand a steered channel back to its own loops (sustained loss, or the filter stops): the
+    /// carrier loop takes the full frequency again; a coasting channel starts the scalar
+    /// re-acquisition.
+    pub fn release(&mut self) {
+        if self.steering == Steering::Scalar {
+            return;
+        }
+        self.steering = Steering::Scalar;
+        self.carrier.reset(self.nco.carrier_freq_hz);
+        self.nco = NcoCommand::carrier_aided(self.nco.carrier_freq_hz, 0.0);
+        self.code = CodeLoopFilter::new(LoopOrder::Second, self.code.bn_hz);
+        if self.state == ChannelState::Coasting {
+            self.start_reacq();
+        } else if self.carrier_lock == CarrierLock::Weak {
+            self.set_phase(ChannelState::PullIn);
+        }
     }
 
     fn set_phase(&mut self, state: ChannelState) {
@@ -532,16 +433,16 @@ impl TrackingChannel {
             _ => {
                 self.state = state;
                 self.ms_in_state = 0;
-                self.weak = false;
+                self.carrier_lock = CarrierLock::Normal;
                 self.weak_ms = 0;
                 return;
             }
         };
-        self.weak = false;
+        self.carrier_lock = CarrierLock::Normal;
         self.weak_ms = 0;
         self.carrier.set_bandwidths(s.pll_bn_hz, s.fll_bn_hz);
         self.code.set_bandwidth(s.dll_bn_hz);
-        let weak_signal = self.weak_signal && state != ChannelState::BitSynced;
+        let weak_signal = self.signal == SignalLevel::Weak && state != ChannelState::BitSynced;
         if weak_signal {
             // Weak signal: narrow PLL on longer integrations, Costas FLL while pulling in.
             let fll_bn_hz = if state == ChannelState::PullIn {
@@ -549,7 +450,7 @@ impl TrackingChannel {
             } else {
                 0.0
             };
-            self.fll_wide = false;
+            self.pull_in_fll = PullInFll::Narrow;
             self.carrier
                 .set_bandwidths(self.cfg.narrow.pll_bn_hz, fll_bn_hz);
             self.carrier.fll_order = LoopOrder::Second;
@@ -564,12 +465,12 @@ impl TrackingChannel {
             // the acquisition's. A 1 ms lock declared on a weak signal may sit on a noise- or
             // false-lock frequency (seen 190 Hz off at 30 dB-Hz), so it does not count.
             let sound = self.state == ChannelState::BitSynced
-                || (self.state == ChannelState::Tracking && !self.weak_signal);
+                || (self.state == ChannelState::Tracking && self.signal == SignalLevel::Normal);
             if sound {
                 self.pull_in_doppler_hz = self.carrier.frequency_hz();
             }
             // Wide pull-in: first-order FLL alone; the PLL joins when the FLL hands over.
-            self.fll_wide = true;
+            self.pull_in_fll = PullInFll::Wide;
             self.fll_err_avg = 0.0;
             self.fll_costas_avg = 0.0;
             self.carrier.set_bandwidths(0.0, s.fll_bn_hz);
@@ -597,8 +498,9 @@ impl TrackingChannel {
         self.ms_in_state = 0;
     }
 
-    /// Scalar-loop driver: integrate through `block`, close the loops after every
-    /// integration, and append epochs and bits to `out`.
+    /// Integrate through `block` with the current steering: after every integration the
+    /// measurement is formed and the steering produces the next command; appends epochs and
+    /// bits to `out`.
     pub fn process(&mut self, block: &SampleBlock, out: &mut ChannelOutput) {
         if self.state == ChannelState::Idle {
             return;
@@ -670,6 +572,7 @@ impl TrackingChannel {
             self.code_lock.set(true);
             self.phase_lock.set(false);
             self.lock_count += 1;
+            self.reacquisitions += 1;
             self.reacq_attempts = 0;
             self.set_phase(ChannelState::PullIn);
         } else if self.reacq_attempts >= self.cfg.reacq.max_attempts {
@@ -679,6 +582,7 @@ impl TrackingChannel {
         }
     }
 
+    /// One integration: measurement, state machine, steering; returns its record.
     fn on_integration(
         &mut self,
         c: &Correlations,
@@ -688,6 +592,35 @@ impl TrackingChannel {
         let t_s = c.samples as f64 / self.cfg.fs_hz;
         let periods = c.periods.max(1);
         let noise_per_period = c.noise.norm_sqr() / periods as f64;
+        if let Some(weak) = self.measure_periods(c, noise_per_period, out) {
+            self.switch_signal_level(weak);
+        }
+        if c.complete {
+            self.update_phase_lock(c, noise_per_period);
+            if self.carrier_lock == CarrierLock::Weak {
+                self.weak_ms += c.periods as u64;
+            }
+            if self.state == ChannelState::Coasting {
+                self.coasted_ms += c.periods as u64;
+            }
+        }
+        let d = self.discriminate(c, t_s);
+        self.fll_handover();
+        self.step_state();
+        if c.complete {
+            self.close_loops(&d, t_s);
+        }
+        self.record(c, nco_used, &d, t_s)
+    }
+
+    /// The per-code-period measurements of one integration: the signal-present test, C/N0,
+    /// bit sync and the bits. Returns a requested change of the signal level.
+    fn measure_periods(
+        &mut self,
+        c: &Correlations,
+        noise_per_period: f64,
+        out: &mut ChannelOutput,
+    ) -> Option<bool> {
         let mut switch_weak = None;
         for k in 0..c.periods as usize {
             let z = c.prompt_per_period[k];
@@ -702,7 +635,7 @@ impl TrackingChannel {
                 self.cn0_noise_ref = Some(v);
                 let present = v >= self.cfg.lock_cn0_dbhz;
                 self.code_lock.update(present);
-                let weak = if self.weak_signal {
+                let weak = if self.signal == SignalLevel::Weak {
                     v < self.cfg.weak_cn0_dbhz + WEAK_EXIT_MARGIN_DB
                 } else {
                     v < self.cfg.weak_cn0_dbhz
@@ -712,99 +645,132 @@ impl TrackingChannel {
                     ChannelState::Tracking => true,
                     _ => false,
                 };
-                if weak != self.weak_signal && switchable && present {
+                if weak != (self.signal == SignalLevel::Weak) && switchable && present {
                     switch_weak = Some(weak);
                 }
             }
-            if self.state == ChannelState::Lost {
+            if matches!(self.state, ChannelState::Lost | ChannelState::Coasting) {
                 continue;
             }
             if self.bit_residue.is_none() {
-                if let Some(m) = self.m2m4.push(p) {
-                    self.cn0 = Some(m);
-                }
-                let sample = period_start(c, k);
-                self.record_prompt(period, sample, p.re);
-                let freq_locked = self.state == ChannelState::Tracking
-                    || (self.state == ChannelState::PullIn && !self.fll_wide);
-                if freq_locked {
-                    let coherent = self.phase_locked();
-                    if let Some(r) = self.bitsync.push(period, p, coherent) {
-                        self.bit_residue = Some(r);
-                        self.replay_bits(r, out);
-                    }
-                }
+                self.pre_bit_sync_period(c, k, period, p, out);
             } else {
-                let r = self.bit_residue.unwrap_or(0) as u64;
-                let at_edge = (period + 20 - r % 20) % 20 == 0;
-                if at_edge {
-                    self.nwpr_aligned = true;
-                    self.nwpr.align();
-                }
-                if self.nwpr_aligned {
-                    if let Some(m) = self.nwpr.push(p) {
-                        self.cn0 = Some(m);
-                    }
-                }
-                if at_edge {
-                    if let Some((bp, bs)) = self.bit_start {
-                        let timed = self.phase_locked() || self.weak;
-                        if self.bit_periods == CODE_PERIODS_PER_BIT && timed {
-                            out.bits.push(HardBit {
-                                sample: bs,
-                                period: bp,
-                                bit: self.bit_sum < 0.0,
-                                soft: self.bit_sum,
-                            });
-                        }
-                    }
-                    self.bit_start = Some((period, period_start(c, k)));
-                    self.bit_sum = 0.0;
-                    self.bit_periods = 0;
-                }
-                self.bit_sum += p.re;
-                self.bit_periods += 1;
+                self.bit_synced_period(c, k, period, p, out);
             }
         }
-        if let Some(weak) = switch_weak {
-            self.weak_signal = weak;
-            if self.state == ChannelState::PullIn && weak {
-                // The 1 ms FLL (wide or narrow) only added noise at this C/N0, and a 5 ms
-                // Costas FLL started far off can settle on its false lock at +-1/(2T) =
-                // +-100 Hz (seen at 30 dB-Hz): restart from the pull-in's Doppler.
-                self.carrier.reset(self.pull_in_doppler_hz);
-            }
-            self.set_phase(self.state);
+        switch_weak
+    }
+
+    /// A code period before bit sync: M2M4 C/N0, the prompt history, the bit-sync histogram
+    /// (and the replay of the history into bits when it decides).
+    fn pre_bit_sync_period(
+        &mut self,
+        c: &Correlations,
+        k: usize,
+        period: u64,
+        p: Complex64,
+        out: &mut ChannelOutput,
+    ) {
+        if let Some(m) = self.m2m4.push(p) {
+            self.cn0 = Some(m);
         }
-        if c.complete {
-            // Phase-lock detector over coherent sums of `pld_coherent_ms` (whole data bits
-            // after bit sync).
-            let noise_1ms = self.noise_ref.noise_power().unwrap_or(noise_per_period);
-            let (block, r) = match self.bit_residue {
-                Some(r) => (CODE_PERIODS_PER_BIT as u64, r as u64),
-                None => (self.cfg.pld_coherent_ms as u64, 0),
-            };
-            for k in 0..c.periods as usize {
-                let z = c.prompt_per_period[k];
-                self.pld_sum += Complex64::new(z.re as f64, z.im as f64);
-                self.pld_periods += 1;
-                let next = c.first_period + k as u64 + 1;
-                if (next + CODE_PERIODS_PER_BIT as u64 - r) % block == 0 {
-                    let n = self.pld_periods;
-                    let sum = std::mem::replace(&mut self.pld_sum, Complex64::new(0.0, 0.0));
-                    self.pld_periods = 0;
-                    if let Some(v) = self.pld.push(sum, noise_1ms * n as f64, n as usize) {
-                        self.last_pld = Some(v);
-                        self.phase_lock.update(v >= self.cfg.pld_threshold);
-                    }
+        let sample = period_start(c, k);
+        self.record_prompt(period, sample, p.re);
+        let freq_locked = self.state == ChannelState::Tracking
+            || (self.state == ChannelState::PullIn && self.pull_in_fll == PullInFll::Narrow);
+        if freq_locked {
+            let coherent = self.phase_locked();
+            if let Some(r) = self.bitsync.push(period, p, coherent) {
+                self.bit_residue = Some(r);
+                self.replay_bits(r, out);
+            }
+        }
+    }
+
+    /// A code period after bit sync: NWPR C/N0 over whole bits and the bit accumulation.
+    fn bit_synced_period(
+        &mut self,
+        c: &Correlations,
+        k: usize,
+        period: u64,
+        p: Complex64,
+        out: &mut ChannelOutput,
+    ) {
+        let r = self.bit_residue.unwrap_or(0) as u64;
+        let at_edge = (period + 20 - r % 20) % 20 == 0;
+        if at_edge {
+            self.nwpr_aligned = true;
+            self.nwpr.align();
+        }
+        if self.nwpr_aligned {
+            if let Some(m) = self.nwpr.push(p) {
+                self.cn0 = Some(m);
+            }
+        }
+        if at_edge {
+            if let Some((bp, bs)) = self.bit_start {
+                let timed = self.phase_locked() || self.carrier_lock == CarrierLock::Weak;
+                if self.bit_periods == CODE_PERIODS_PER_BIT && timed {
+                    out.bits.push(HardBit {
+                        sample: bs,
+                        period: bp,
+                        bit: self.bit_sum < 0.0,
+                        soft: self.bit_sum,
+                    });
                 }
             }
-            if self.weak {
-                self.weak_ms += c.periods as u64;
+            self.bit_start = Some((period, period_start(c, k)));
+            self.bit_sum = 0.0;
+            self.bit_periods = 0;
+        }
+        self.bit_sum += p.re;
+        self.bit_periods += 1;
+    }
+
+    /// Switch to (or from) the weak-signal settings.
+    fn switch_signal_level(&mut self, weak: bool) {
+        self.signal = if weak {
+            SignalLevel::Weak
+        } else {
+            SignalLevel::Normal
+        };
+        if self.state == ChannelState::PullIn && weak {
+            // The 1 ms FLL (wide or narrow) only added noise at this C/N0, and a 5 ms
+            // Costas FLL started far off can settle on its false lock at +-1/(2T) =
+            // +-100 Hz (seen at 30 dB-Hz): restart from the pull-in's Doppler.
+            self.carrier.reset(self.pull_in_doppler_hz);
+        }
+        self.set_phase(self.state);
+    }
+
+    /// The phase-lock detector over coherent sums of `pld_coherent_ms` (whole data bits after
+    /// bit sync).
+    fn update_phase_lock(&mut self, c: &Correlations, noise_per_period: f64) {
+        let noise_1ms = self.noise_ref.noise_power().unwrap_or(noise_per_period);
+        let (block, r) = match self.bit_residue {
+            Some(r) => (CODE_PERIODS_PER_BIT as u64, r as u64),
+            None => (self.cfg.pld_coherent_ms as u64, 0),
+        };
+        for k in 0..c.periods as usize {
+            let z = c.prompt_per_period[k];
+            self.pld_sum += Complex64::new(z.re as f64, z.im as f64);
+            self.pld_periods += 1;
+            let next = c.first_period + k as u64 + 1;
+            if (next + CODE_PERIODS_PER_BIT as u64 - r) % block == 0 {
+                let n = self.pld_periods;
+                let sum = std::mem::replace(&mut self.pld_sum, Complex64::new(0.0, 0.0));
+                self.pld_periods = 0;
+                if let Some(v) = self.pld.push(sum, noise_1ms * n as f64, n as usize) {
+                    self.last_pld = Some(v);
+                    self.phase_lock.update(v >= self.cfg.pld_threshold);
+                }
             }
         }
-        // Discriminators.
-        let pll_err = disc::costas_atan(c.prompt) / std::f64::consts::TAU;
+    }
+
+    /// The discriminator outputs of integration `c` (and the FLL's running averages).
+    fn discriminate(&mut self, c: &Correlations, t_s: f64) -> Discriminators {
+        let pll_cycles = disc::costas_atan(c.prompt) / std::f64::consts::TAU;
         let (fll_wide_err, fll_costas_err) = match self.prev_prompt {
             Some((end, n, q)) if c.complete && end == c.first_period && n == c.periods => (
                 disc::fll_atan2(q, c.prompt, t_s),
@@ -818,7 +784,7 @@ impl TrackingChannel {
         // running average is read by the data-insensitive discriminator instead (the same
         // value for errors within 1/(4T), which the acquisition's handover is).
         let flip_suspected = (fll_wide_err - self.fll_err_avg).abs() > WIDE_FLL_FLIP_FRACTION / t_s;
-        let fll_err = if self.fll_wide && !flip_suspected {
+        let fll_hz = if self.pull_in_fll == PullInFll::Wide && !flip_suspected {
             fll_wide_err
         } else {
             fll_costas_err
@@ -827,69 +793,62 @@ impl TrackingChannel {
         // biased near zero by data edges (a flip reads as +-1/(2T)).
         self.fll_costas_avg += 0.05 * (fll_costas_err - self.fll_costas_avg);
         self.prev_prompt = Some((c.first_period + c.periods as u64, c.periods, c.prompt));
-        let d = c.early_offset_chips;
-        let dll_err = disc::dll_eml_envelope(c.early, c.late, d);
-        self.fll_err_avg += 0.05 * (fll_err - self.fll_err_avg);
+        let dll_chips = disc::dll_eml_envelope(c.early, c.late, c.early_offset_chips);
+        self.fll_err_avg += 0.05 * (fll_hz - self.fll_err_avg);
+        Discriminators {
+            pll_cycles,
+            fll_hz,
+            dll_chips,
+        }
+    }
+
+    /// The wide FLL hands over to the FLL-assisted PLL once the frequency error is small.
+    fn fll_handover(&mut self) {
         if self.state == ChannelState::PullIn
-            && self.fll_wide
+            && self.pull_in_fll == PullInFll::Wide
             && self.ms_in_state >= 30
             && self.fll_err_avg.abs() < 4.0 * self.cfg.fll_wide_exit_hz
             && self.fll_costas_avg.abs() < self.cfg.fll_wide_exit_hz
         {
-            self.fll_wide = false;
+            self.pull_in_fll = PullInFll::Narrow;
             self.carrier
                 .set_bandwidths(self.cfg.pull_in.pll_bn_hz, self.cfg.fll_narrow_bn_hz);
             self.carrier.fll_order = LoopOrder::Second;
             let f = self.carrier.frequency_hz();
             self.carrier.reset(f);
         }
-        // State machine.
+    }
+
+    /// The state machine after an integration (see the module doc).
+    fn step_state(&mut self) {
+        let steered = self.steering != Steering::Scalar;
         match self.state {
             ChannelState::PullIn | ChannelState::Tracking | ChannelState::BitSynced => {
                 if !self.code_lock.get() {
-                    self.enter_lost();
-                } else if self.state == ChannelState::PullIn {
-                    if self.ms_in_state >= self.cfg.min_pull_in_ms as u64 && self.phase_lock.get() {
-                        // The bit-aligned pull-in goes straight to narrow.
-                        let next = if self.bit_residue.is_some() && self.corr.coherent_periods() > 1
-                        {
-                            ChannelState::BitSynced
-                        } else {
-                            ChannelState::Tracking
-                        };
-                        self.set_phase(next);
-                    } else if !self.fll_wide
-                        && self.bit_residue.is_some()
-                        && (self.corr.coherent_periods() == 1 || !self.weak_aligned)
-                    {
-                        // Weak signal: FLL-locked bit sync came first; pull the PLL in with
-                        // bit-aligned coherent integration (narrow PLL, Costas FLL on
-                        // consecutive integrations).
-                        let n = self.cfg.narrow;
-                        let r = self.bit_residue.unwrap_or(0) as u64;
-                        let _ = self
-                            .corr
-                            .set_integration(self.cfg.weak_pull_in_coherent_ms, r);
-                        self.weak_aligned = true;
-                        self.carrier
-                            .set_bandwidths(n.pll_bn_hz, self.cfg.fll_narrow_bn_hz);
+                    if steered {
+                        self.enter_coasting();
+                    } else {
+                        self.enter_lost();
                     }
+                } else if self.state == ChannelState::PullIn {
+                    self.step_pull_in();
                 } else if !self.phase_lock.get() {
-                    if self.state == ChannelState::BitSynced
-                        && self.weak_ms < self.cfg.weak_lock_max_ms as u64
-                    {
+                    let weak_lock_allowed = self.state == ChannelState::BitSynced
+                        && (steered || self.weak_ms < self.cfg.weak_lock_max_ms as u64);
+                    if weak_lock_allowed {
                         // Weak lock: the signal is present and the bits are timed; the PLD
                         // dips below its threshold when the phase error (thermal plus
                         // oscillator noise, some 15 degrees rms at 30 dB-Hz) makes an
                         // excursion. The loop carries on unchanged and bits keep flowing (the
-                        // frame decoder's parity catches any that a slip corrupts).
-                        self.weak = true;
-                    } else {
+                        // frame decoder's parity catches any that a slip corrupts). A steered
+                        // channel never falls back to the scalar pull-in.
+                        self.carrier_lock = CarrierLock::Weak;
+                    } else if !steered {
                         self.set_phase(ChannelState::PullIn);
                     }
-                } else if self.weak {
+                } else if self.carrier_lock == CarrierLock::Weak {
                     // Phase lock regained: the carrier phase may have slipped meanwhile.
-                    self.weak = false;
+                    self.carrier_lock = CarrierLock::Normal;
                     self.weak_ms = 0;
                     self.lock_count += 1;
                 } else if self.state == ChannelState::Tracking
@@ -899,24 +858,86 @@ impl TrackingChannel {
                     self.set_phase(ChannelState::BitSynced);
                 }
             }
+            ChannelState::Coasting if self.code_lock.get() => {
+                // The signal is back: the code never left the filter's prediction and the bit
+                // edges are where they were; only the carrier phase must re-lock.
+                self.set_phase(ChannelState::BitSynced);
+                self.carrier_lock = CarrierLock::Weak;
+                self.lock_count += 1;
+            }
             _ => {}
         }
-        // Loops (frozen while lost: NCOs coast at the last frequency).
-        if c.complete
-            && matches!(
-                self.state,
-                ChannelState::PullIn | ChannelState::Tracking | ChannelState::BitSynced
-            )
-        {
-            let fll_in = if self.carrier.fll_bn_hz > 0.0 {
-                fll_err
+    }
+
+    /// The pull-in's transitions: to `Tracking` (or straight to narrow when bit-aligned) on
+    /// phase lock, or to the bit-aligned weak-signal pull-in when bit sync came first.
+    fn step_pull_in(&mut self) {
+        if self.ms_in_state >= self.cfg.min_pull_in_ms as u64 && self.phase_lock.get() {
+            let next = if self.bit_residue.is_some() && self.corr.coherent_periods() > 1 {
+                ChannelState::BitSynced
             } else {
-                0.0
+                ChannelState::Tracking
             };
-            let f = self.carrier.update(pll_err, fll_in, t_s);
-            let dc = self.code.update(dll_err, t_s);
-            self.nco = NcoCommand::carrier_aided(f, dc);
+            self.set_phase(next);
+        } else if self.pull_in_fll == PullInFll::Narrow
+            && self.bit_residue.is_some()
+            && (self.corr.coherent_periods() == 1 || !self.weak_aligned)
+        {
+            // Weak signal: FLL-locked bit sync came first; pull the PLL in with bit-aligned
+            // coherent integration (narrow PLL, Costas FLL on consecutive integrations).
+            let n = self.cfg.narrow;
+            let r = self.bit_residue.unwrap_or(0) as u64;
+            let _ = self
+                .corr
+                .set_integration(self.cfg.weak_pull_in_coherent_ms, r);
+            self.weak_aligned = true;
+            self.carrier
+                .set_bandwidths(n.pll_bn_hz, self.cfg.fll_narrow_bn_hz);
         }
+    }
+
+    /// Steering: the loops close on the discriminators (frozen while lost or coasting: the
+    /// NCOs then coast at the last frequency, or follow the external command).
+    fn close_loops(&mut self, d: &Discriminators, t_s: f64) {
+        if !matches!(
+            self.state,
+            ChannelState::PullIn | ChannelState::Tracking | ChannelState::BitSynced
+        ) {
+            return;
+        }
+        let fll_in = if self.carrier.fll_bn_hz > 0.0 {
+            d.fll_hz
+        } else {
+            0.0
+        };
+        let f = self.carrier.update(d.pll_cycles, fll_in, t_s);
+        match self.steering {
+            Steering::Scalar => {
+                let dc = self.code.update(d.dll_chips, t_s);
+                self.nco = NcoCommand::carrier_aided(f, dc);
+            }
+            Steering::Vector(cmd) => {
+                self.carrier_residual_hz = f;
+                self.nco = NcoCommand {
+                    code_rate_hz: cmd.code_rate_hz,
+                    carrier_freq_hz: cmd.carrier_aid_hz + f,
+                };
+            }
+        }
+    }
+
+    /// The measurement record of integration `c`.
+    fn record(
+        &self,
+        c: &Correlations,
+        nco_used: NcoCommand,
+        d: &Discriminators,
+        t_s: f64,
+    ) -> TrackingEpoch {
+        let noise = self
+            .cn0
+            .or(self.cn0_noise_ref)
+            .map(|cn0| DiscriminatorNoise::at(cn0, t_s, c.early_offset_chips));
         TrackingEpoch {
             prn: self.prn,
             start: c.start,
@@ -930,9 +951,12 @@ impl TrackingChannel {
             code_phase_chips: self.corr.code().phase_chips(),
             code_periods: self.corr.code().periods(),
             carrier_phase_cycles: c.end_carrier_phase_cycles,
-            pll_error_cycles: pll_err,
-            fll_error_hz: fll_err,
-            dll_error_chips: dll_err,
+            pll_error_cycles: d.pll_cycles,
+            fll_error_hz: d.fll_hz,
+            dll_error_chips: d.dll_chips,
+            pll_var_cycles2: noise.map(|n| n.pll_var_cycles2),
+            fll_var_hz2: noise.map(|n| n.fll_var_hz2),
+            dll_var_chips2: noise.map(|n| n.dll_var_chips2),
             cn0_dbhz: self.cn0,
             cn0_noise_ref_dbhz: self.cn0_noise_ref,
             pld: self.last_pld,
@@ -1001,8 +1025,14 @@ impl TrackingChannel {
     }
 
     fn enter_lost(&mut self) {
+        self.lock_losses += 1;
+        self.start_reacq();
+    }
+
+    /// `Lost`: the NCOs coast at the last frequency and the narrow re-acquisition starts.
+    fn start_reacq(&mut self) {
         self.set_phase(ChannelState::Lost);
-        self.weak_signal = false;
+        self.signal = SignalLevel::Normal;
         let _ = self.corr.set_integration(1, 0);
         self.phase_lock.set(false);
         self.bit_start = None;
@@ -1012,6 +1042,18 @@ impl TrackingChannel {
         self.reacq_wait_ms = 0;
         self.reacq_start = None;
         self.reacq_attempts = 0;
+    }
+
+    /// A steered channel lost the signal: keep the bit-aligned integration and follow the
+    /// commands; no bits and no C/N0 until the signal is present again.
+    fn enter_coasting(&mut self) {
+        self.lock_losses += 1;
+        self.set_phase(ChannelState::Coasting);
+        self.phase_lock.set(false);
+        self.bit_start = None;
+        self.nwpr_aligned = false;
+        self.nwpr.reset();
+        self.cn0 = None;
     }
 }
 
