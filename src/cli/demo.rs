@@ -64,6 +64,8 @@ pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
         source: SourceArgs::default(),
         nav: None,
         mode: crate::cli::process::ModeArg::Scalar,
+        dynamics: crate::cli::process::DynamicsArg::Vehicle,
+        oscillator: crate::cli::process::OscillatorArg::Tcxo,
         tracking: Default::default(),
         prn: "1-32".into(),
         iono: OnOff::On,

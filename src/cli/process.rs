@@ -17,6 +17,7 @@ use crate::cli::solve::{
 use crate::cli::source_args::SourceArgs;
 use crate::cli::tracking_args::TrackingArgs;
 use crate::cli::{print_json, CliError, Outcome};
+use crate::deep::vector::{Dynamics, Oscillator, VectorConfig};
 use crate::frames::{Ecef, Position, Vector};
 use crate::io::rinex::nav::{write_nav, NavFile};
 use crate::io::rinex::obs::{format_obs_v305, ObsWriterHeader};
@@ -49,6 +50,9 @@ const MAX_PLOT_POINTS: usize = 4096;
 pub enum ModeArg {
     /// Independent scalar DLL/PLL/FLL loops per channel.
     Scalar,
+    /// A navigation filter closes every channel's code and frequency loops (after a first
+    /// scalar fix); blocked satellites coast on it and resume without a search.
+    Vector,
 }
 
 impl ModeArg {
@@ -56,8 +60,25 @@ impl ModeArg {
     pub fn mode(self) -> Mode {
         match self {
             ModeArg::Scalar => Mode::Scalar,
+            ModeArg::Vector => Mode::Vector,
         }
     }
+}
+
+/// Receiver dynamics of the vector filter's process noise.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DynamicsArg {
+    Static,
+    Pedestrian,
+    Vehicle,
+    Aircraft,
+}
+
+/// The receiver oscillator of the vector filter's clock model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum OscillatorArg {
+    Tcxo,
+    Ocxo,
 }
 
 #[derive(Args, Debug, Clone)]
@@ -73,6 +94,12 @@ pub struct ProcessArgs {
     /// Tracking architecture.
     #[arg(long, value_enum, default_value = "scalar")]
     pub mode: ModeArg,
+    /// Vector mode: the receiver's dynamics (the filter's acceleration noise).
+    #[arg(long, value_enum, default_value = "vehicle")]
+    pub dynamics: DynamicsArg,
+    /// Vector mode: the receiver's oscillator (the filter's clock noise).
+    #[arg(long, value_enum, default_value = "tcxo")]
+    pub oscillator: OscillatorArg,
     #[command(flatten)]
     pub tracking: TrackingArgs,
     /// Satellites to search for: PRNs and ranges, e.g. 1-32 or 3,7,10-12.
@@ -584,6 +611,19 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         obs_interval_ms: args.obs_interval_ms,
         max_channels: args.max_channels,
         mode: args.mode.mode(),
+        vector: VectorConfig {
+            dynamics: match args.dynamics {
+                DynamicsArg::Static => Dynamics::Static,
+                DynamicsArg::Pedestrian => Dynamics::Pedestrian,
+                DynamicsArg::Vehicle => Dynamics::Vehicle,
+                DynamicsArg::Aircraft => Dynamics::Aircraft,
+            },
+            oscillator: match args.oscillator {
+                OscillatorArg::Tcxo => Oscillator::TCXO,
+                OscillatorArg::Ocxo => Oscillator::OCXO,
+            },
+            ..VectorConfig::default()
+        },
         tracking: args
             .tracking
             .apply(ReceiverConfig::new(reference_week).tracking),

@@ -6,3 +6,4 @@
 //! Units: SI (s, m, m/s, rad).
 //! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
 //! Systems*, 2nd ed. (2013), ch. 14 (INS/GNSS integration) and ch. 16 (deep integration).
+pub mod vector;

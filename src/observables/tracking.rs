@@ -231,6 +231,12 @@ impl ObservablesBuilder {
         self.week
     }
 
+    /// The receive time tag at `sample` (None before the first epoch with a transmit time).
+    pub fn receive_time(&self, sample: SampleIndex) -> Option<GpsTime> {
+        self.rx
+            .map(|(s0, t0)| t0.add_seconds((sample.0 as f64 - s0.0 as f64) / self.fs_hz))
+    }
+
     /// Transmit time (SV time, s of week) of channel state `s`, if anchored.
     pub fn transmit_tow_s(&self, k: usize, s: &ChannelSnapshot) -> Option<f64> {
         let a = self.chans[k].anchor?;

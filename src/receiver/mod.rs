@@ -71,8 +71,10 @@ pub mod report;
 pub mod search;
 pub mod slot;
 pub mod state;
+pub mod vector;
 
 use crate::acquisition::{AcqConfig, AcqError, AcqOutcome, AcqResult, Acquirer};
+use crate::deep::vector::{VectorConfig, VectorError};
 use crate::io::rinex::nav::NavFile;
 use crate::io::{IoError, SampleSource};
 use crate::navdata::lnav::NavEvent;
@@ -150,6 +152,8 @@ impl SolutionKind {
 pub enum Mode {
     /// Independent scalar DLL/PLL/FLL loops per channel.
     Scalar,
+    /// A navigation filter closes every channel's code and frequency loops ([`vector`]).
+    Vector,
 }
 
 impl Mode {
@@ -157,6 +161,7 @@ impl Mode {
     pub fn as_str(self) -> &'static str {
         match self {
             Mode::Scalar => "scalar",
+            Mode::Vector => "vector",
         }
     }
 }
@@ -166,6 +171,8 @@ impl Mode {
 pub struct ReceiverConfig {
     /// Tracking architecture (default scalar).
     pub mode: Mode,
+    /// The vector filter's settings (vector mode).
+    pub vector: VectorConfig,
     /// Satellites to search for (default: PRN 1-32).
     pub prns: Vec<Prn>,
     /// Cold-start acquisition.
@@ -204,6 +211,7 @@ impl ReceiverConfig {
     pub fn new(reference_week: i32) -> ReceiverConfig {
         ReceiverConfig {
             mode: Mode::Scalar,
+            vector: VectorConfig::default(),
             prns: Prn::all().collect(),
             acquisition: AcqConfig::default(),
             tracking: ChannelConfig::new(DEFAULT_TRACKING_FS_HZ),
@@ -263,6 +271,7 @@ impl ReceiverConfig {
         }
         self.acquisition.validate()?;
         self.tracking.validate()?;
+        self.vector.validate()?;
         if let Some(p) = &self.pvt {
             p.validate()?;
         }
@@ -295,6 +304,9 @@ pub enum ReceiverError {
     /// The PVT or smoothing settings are invalid.
     #[error(transparent)]
     Pvt(#[from] ConfigError),
+    /// The vector filter's settings are invalid.
+    #[error(transparent)]
+    Vector(#[from] VectorError),
 }
 
 /// Receives the run's events as they happen; every method has an empty default.
@@ -418,15 +430,20 @@ pub fn run(
     for a in &cold.no_channel {
         st.note(a, SatStatus::NoFreeChannel);
     }
+    let vector = match cfg.mode {
+        Mode::Vector => Some(vector::VectorTracking::new(cfg.vector, fs)?),
+        Mode::Scalar => None,
+    };
     let mut run = Pass {
         cfg,
         ch_cfg,
         acq: &mut acq,
         head: &mut head,
         fs_hz: fs,
+        vector,
     };
     let total = run.pump(src, &mut st, &mut slots, &mut report.acquired_later)?;
-    finish(st, &slots, report, total, start)
+    finish(st, &slots, report, total, start, run.vector.as_ref())
 }
 
 /// The run state before the first block.
@@ -478,6 +495,8 @@ struct Pass<'a> {
     acq: &'a mut Acquirer,
     head: &'a mut [Complex32],
     fs_hz: f64,
+    /// The vector loop (vector mode).
+    vector: Option<vector::VectorTracking>,
 }
 
 impl Pass<'_> {
@@ -527,6 +546,11 @@ impl Pass<'_> {
             total += len as u64;
             if pump.is_epoch(end) {
                 st.on_epoch(end, slots);
+            }
+            if let Some(v) = self.vector.as_mut() {
+                let pvt = cfg.pvt.clone().unwrap_or_default();
+                let fix = st.last_raw.as_ref().map(|s| (st.fixes_raw, s));
+                v.on_block(end, slots, &st.obs, &st.store, st.iono.as_ref(), &pvt, fix);
             }
             if search_n > 0 && end.0 >= next_search {
                 next_search = after(next_search, end.0);
@@ -580,6 +604,7 @@ fn finish(
     mut report: RunReport,
     total: u64,
     start: crate::units::SampleIndex,
+    vector: Option<&vector::VectorTracking>,
 ) -> Result<RunReport, ReceiverError> {
     let fs = report.fs_hz;
     for (k, slot) in slots.iter().enumerate() {
@@ -606,7 +631,11 @@ fn finish(
     report.channels = st
         .sats
         .iter()
-        .map(|(&prn, s)| s.report(prn, healths[&prn], start, fs))
+        .map(|(&prn, s)| {
+            let mut r = s.report(prn, healths[&prn], start, fs);
+            r.innovations = vector.and_then(|v| v.stats(prn));
+            r
+        })
         .collect();
     report.decoded = st.decoded;
     Ok(report)

@@ -5,6 +5,7 @@
 //! [`SatStatus`], [`WeekSource`]. Units: s from the first sample, Hz, dB-Hz.
 //! References: DESIGN.md (run summary).
 
+use super::vector::InnovationStats;
 use super::{Mode, CHANNEL_CHECK_S, DROP_BELOW_ACQ_DB, NO_BIT_SYNC_MIN_TRANSITIONS};
 use crate::acquisition::AcqResult;
 use crate::navdata::{EphemerisStore, IonoParams, UtcParams};
@@ -43,6 +44,8 @@ pub struct ChannelReport {
     pub searches: u32,
     /// Time the vector filter carried the satellite without its signal, s.
     pub coasted_s: f64,
+    /// The vector filter's innovation statistics of this satellite (vector mode).
+    pub innovations: Option<InnovationStats>,
 }
 
 /// What the receiver did with an acquired satellite.
@@ -208,6 +211,7 @@ impl SatStats {
             lock_losses: self.lock_losses,
             searches: self.acquisitions.saturating_sub(1) + self.reacquisitions,
             coasted_s: self.coasted_ms as f64 * 1e-3,
+            innovations: None,
         }
     }
 }
