@@ -415,7 +415,7 @@ mod tests {
         ]
         .iter()
         .map(|v| {
-            let n = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+            let n: f64 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
             Vector::new(v[0] / n.sqrt(), v[1] / n.sqrt(), v[2] / n.sqrt())
         })
         .collect();
