@@ -11,6 +11,11 @@
 //! - One satellite blocked 5 s while the others track: it resumes with no search and its
 //!   pseudorange at resumption is within 10 m of the truth (single difference against a
 //!   satellite that was never blocked, so the receiver clock cancels).
+//! - `drive.toml` at 45 dB-Hz: vector raw RMS within 10 % of scalar or better.
+//! - `highdyn.toml` (10 g pull-up and push-over, 10 g turns, 40 g/s jerks) with its straight
+//!   first segment lengthened from 2 s to 9 s, so that the manoeuvres start after the assisted
+//!   first fix (the vector filter starts from it): vector keeps every channel (no loss of lock,
+//!   no search); scalar's losses are printed beside it.
 
 mod cli_run;
 
@@ -53,6 +58,11 @@ fn simulate(sc: &Scenario, dir: &Path) {
 
 /// `gnssrx process` of the simulated receiver `stem` in `sim`, assisted, in `mode`.
 fn process(sim: &Path, stem: &str, mode: &str, out: &Path) -> Value {
+    process_with(sim, stem, mode, "static", out)
+}
+
+/// As [`process`] with the vector filter's `dynamics` model.
+fn process_with(sim: &Path, stem: &str, mode: &str, dynamics: &str, out: &Path) -> Value {
     let p = |f: String| sim.join(f).display().to_string();
     gnssrx_json([
         "process".to_string(),
@@ -64,7 +74,7 @@ fn process(sim: &Path, stem: &str, mode: &str, out: &Path) -> Value {
         "--mode".into(),
         mode.into(),
         "--dynamics".into(),
-        "static".into(),
+        dynamics.into(),
         "--json".into(),
         "--quiet".into(),
         "--out".into(),
@@ -92,6 +102,33 @@ fn observed_times(obs: &[ObservationEpoch]) -> BTreeMap<u8, Vec<f64>> {
         }
     }
     m
+}
+
+/// `name` from testdata/scenarios with each `(from, to)` text replacement made (each must
+/// match), written into `dir` and loaded.
+fn edited_scenario(name: &str, edits: &[(&str, &str)], dir: &Path) -> Scenario {
+    let mut text = std::fs::read_to_string(scenario_file(name)).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{name}: {from:?} not found");
+        text = text.replacen(from, to, 1);
+    }
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    Scenario::from_file(&p).unwrap()
+}
+
+/// Per tracked satellite: (PRN, lock losses, searches).
+fn losses(j: &Value) -> Vec<(u64, u64, u64)> {
+    j["satellites"]["tracked"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            let n = |k: &str| c[k].as_u64().unwrap();
+            (n("prn"), n("lock_losses"), n("searches"))
+        })
+        .collect()
 }
 
 /// The first time at or after `t` a satellite is observed.
@@ -249,4 +286,61 @@ fn truth_pseudoranges(path: &Path, t: f64) -> BTreeMap<u8, f64> {
         }
     }
     best.into_iter().map(|(p, (_, pr))| (p, pr)).collect()
+}
+
+#[test]
+fn vector_matches_or_beats_scalar_on_a_drive_at_45_dbhz() {
+    let sim = tmp("vector_drive_sim");
+    let sc = edited_scenario(
+        "drive.toml",
+        &[
+            ("zenith_dbhz = 48.0", "dbhz = 45.0"),
+            ("horizon_loss_db = 10.0", ""),
+        ],
+        &sim,
+    );
+    simulate(&sc, &sim);
+    let scalar = process_with(&sim, "car", "scalar", "vehicle", &tmp("vector_drive_scalar"));
+    let vector = process_with(&sim, "car", "vector", "vehicle", &tmp("vector_drive_vector"));
+    for k in ["horizontal_rms_m", "vertical_rms_m"] {
+        let s = f(&scalar, &["stats_raw", k]);
+        let v = f(&vector, &["stats_raw", k]);
+        println!("drive at 45 dB-Hz, raw {k}: scalar {s:.3} m, vector {v:.3} m");
+        assert!(v <= MAX_VECTOR_RMS_RATIO * s, "{k}: vector {v} vs scalar {s}");
+    }
+    println!(
+        "velocity RMS: scalar {:.3} m/s, vector {:.3} m/s",
+        f(&scalar, &["stats_raw", "velocity_rms_m_s"]),
+        f(&vector, &["stats_raw", "velocity_rms_m_s"])
+    );
+}
+
+#[test]
+fn vector_keeps_every_channel_through_10_g_and_40_g_per_s() {
+    let sim = tmp("vector_highdyn_sim");
+    let sc = edited_scenario(
+        "highdyn.toml",
+        &[
+            ("duration_s = 15.0", "duration_s = 22.0"),
+            (
+                "[[receiver.trajectory.segments]]\nduration_s = 2.0\n",
+                "[[receiver.trajectory.segments]]\nduration_s = 9.0\n",
+            ),
+        ],
+        &sim,
+    );
+    simulate(&sc, &sim);
+    let scalar = process_with(&sim, "missile", "scalar", "aircraft", &tmp("vector_hd_scalar"));
+    let vector = process_with(&sim, "missile", "vector", "aircraft", &tmp("vector_hd_vector"));
+    let (s, v) = (losses(&scalar), losses(&vector));
+    println!("highdyn (PRN, lock losses, searches): scalar {s:?}; vector {v:?}");
+    assert!(v.len() >= 5, "{v:?}");
+    for (prn, lost, searched) in &v {
+        assert_eq!((*lost, *searched), (0, 0), "vector G{prn:02}");
+    }
+    println!(
+        "raw horizontal RMS: scalar {:.1} m, vector {:.2} m",
+        f(&scalar, &["stats_raw", "horizontal_rms_m"]),
+        f(&vector, &["stats_raw", "horizontal_rms_m"])
+    );
 }
