@@ -2,13 +2,32 @@
 //!
 //! Inputs/outputs: positions and vectors tagged with their frame as a type parameter
 //! (`Position<Ecef> - Position<Ecef> = Vector<Ecef>`), geodetic coordinates [`Lla`] (radians
-//! inside, degrees only at the edges via the `_deg` helpers), local east-north-up rotations and
-//! azimuth/elevation.
+//! inside, degrees only at the edges via the `_deg` helpers), typed rotations between frames
+//! ([`Rotation<From, To>`], a unit quaternion that maps `Vector<From>` to `Vector<To>`),
+//! the local north-east-down and east-north-up frames, and azimuth/elevation.
+//!
+//! # Frames
+//! - [`Ecef`]: WGS-84 Earth-centred, Earth-fixed.
+//! - [`Ned`]: local north-east-down at a geodetic point (down along the ellipsoid normal).
+//! - [`Enu`]: local east-north-up at a geodetic point (the same axes as `Ned`, swapped).
+//! - [`Body`]: vehicle body axes FRD (x forward, y right, z down).
+//!
+//! The one construction of the local-level axes is [`Lla::ned_to_ecef`] (`C_n^e`); the ENU
+//! rotation ([`enu_rotation`], [`Lla::enu_to_ecef`]) is derived from it by the fixed axis swap
+//! [`enu_to_ned`].
+//!
+//! # Euler angles
+//! Aerospace ZYX (roll, pitch, yaw) rotating NED into body: `C_b^n = Rz(yaw) Ry(pitch)
+//! Rx(roll)` ([`Rotation::from_euler_rad`] on `Rotation<Body, Ned>`). The extraction
+//! ([`Rotation::to_euler_rad`]) is unique for |pitch| < 90 deg.
+//!
 //! Units: metres, metres per second, radians.
 //! References: NIMA TR8350.2 (WGS-84 ellipsoid); IS-GPS-200 Table 20-IV (mu, Earth rotation
-//! rate used by the GPS orbit equations).
+//! rate used by the GPS orbit equations); Groves, *Principles of GNSS, Inertial, and
+//! Multisensor Integrated Navigation Systems*, 2nd ed., sec. 2.2 (frames), 2.2.2 (Euler angles,
+//! eqs. 2.22-2.24), 2.4.3 (eq. 2.150, `C_e^n`).
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::marker::PhantomData;
 use std::ops::{Add, Mul, Neg, Sub};
@@ -30,6 +49,12 @@ pub struct Ecef;
 /// Local east-north-up frame at some reference point.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Enu;
+/// Local north-east-down frame at some reference point (down along the ellipsoid normal).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Ned;
+/// Vehicle body frame: x forward, y right, z down (FRD).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Body;
 
 /// A point in frame `F`, metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -169,6 +194,166 @@ impl Lla {
             (n * (1.0 - WGS84_E2) + self.height_m) * sl,
         )
     }
+
+    /// The matrix `C_n^e` of [`Lla::ned_to_ecef`]: columns north, east, down in ECEF axes
+    /// (Groves eq. 2.150 transposed). The one construction of the local-level axes.
+    pub fn ned_to_ecef_matrix(&self) -> Matrix3<f64> {
+        let (sl, cl) = self.lat_rad.sin_cos();
+        let (so, co) = self.lon_rad.sin_cos();
+        Matrix3::new(
+            -sl * co,
+            -so,
+            -cl * co,
+            -sl * so,
+            co,
+            -cl * so,
+            cl,
+            0.0,
+            -sl,
+        )
+    }
+
+    /// Rotation from the local NED frame at this point to ECEF (`C_n^e`).
+    pub fn ned_to_ecef(&self) -> Rotation<Ned, Ecef> {
+        Rotation::from_matrix_orthonormal(&self.ned_to_ecef_matrix())
+    }
+
+    /// Rotation from the local ENU frame at this point to ECEF (`C_n^e` after the axis swap).
+    pub fn enu_to_ecef(&self) -> Rotation<Enu, Ecef> {
+        self.ned_to_ecef() * enu_to_ned()
+    }
+}
+
+/// A rotation taking vectors resolved in frame `From` to the same vectors resolved in frame
+/// `To` (a direction cosine matrix `C_from^to`, held as a unit quaternion).
+///
+/// `Rotation<B, C> * Rotation<A, B> = Rotation<A, C>`; `r * Vector<From> = Vector<To>`.
+pub struct Rotation<From, To> {
+    q: UnitQuaternion<f64>,
+    frames: PhantomData<fn(From) -> To>,
+}
+
+impl<From, To> Clone for Rotation<From, To> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<From, To> Copy for Rotation<From, To> {}
+impl<From, To> PartialEq for Rotation<From, To> {
+    fn eq(&self, other: &Self) -> bool {
+        self.q == other.q
+    }
+}
+impl<From, To> std::fmt::Debug for Rotation<From, To> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Rotation<{}, {}>({:?})",
+            short_type_name::<From>(),
+            short_type_name::<To>(),
+            self.q.coords.as_slice()
+        )
+    }
+}
+
+fn short_type_name<T>() -> &'static str {
+    let n = std::any::type_name::<T>();
+    n.rsplit("::").next().unwrap_or(n)
+}
+
+impl<From, To> Rotation<From, To> {
+    /// The identity (the two frames share their axes at this instant).
+    pub fn identity() -> Self {
+        Self::from_quaternion(UnitQuaternion::identity())
+    }
+    /// Wrap a unit quaternion that maps `From` vectors to `To` vectors.
+    pub fn from_quaternion(q: UnitQuaternion<f64>) -> Self {
+        Rotation {
+            q,
+            frames: PhantomData,
+        }
+    }
+    /// From a direction cosine matrix `C_from^to` that is orthonormal with determinant +1
+    /// (not checked beyond what the quaternion extraction tolerates).
+    pub fn from_matrix_orthonormal(m: &Matrix3<f64>) -> Self {
+        Self::from_quaternion(UnitQuaternion::from_rotation_matrix(
+            &Rotation3::from_matrix_unchecked(*m),
+        ))
+    }
+    /// The underlying unit quaternion.
+    pub fn quaternion(&self) -> &UnitQuaternion<f64> {
+        &self.q
+    }
+    /// The direction cosine matrix `C_from^to`.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        self.q.to_rotation_matrix().into_inner()
+    }
+    /// The reverse rotation `C_to^from`.
+    pub fn inverse(&self) -> Rotation<To, From> {
+        Rotation::from_quaternion(self.q.inverse())
+    }
+    /// Resolve `v` (given in `From`) in `To`.
+    pub fn apply(&self, v: &Vector<From>) -> Vector<To> {
+        Vector::from_vec(self.q * v.xyz)
+    }
+    /// Angle of the rotation between `self` and `other`, rad (0..pi).
+    pub fn angle_to(&self, other: &Self) -> f64 {
+        self.q.angle_to(&other.q)
+    }
+    /// The same rotation with its quaternion renormalised (after many compositions).
+    pub fn renormalized(&self) -> Self {
+        let mut q = self.q;
+        q.renormalize();
+        Self::from_quaternion(q)
+    }
+}
+
+impl<A, B, C> Mul<Rotation<A, B>> for Rotation<B, C> {
+    type Output = Rotation<A, C>;
+    fn mul(self, rhs: Rotation<A, B>) -> Rotation<A, C> {
+        Rotation::from_quaternion(self.q * rhs.q)
+    }
+}
+
+impl<From, To> Mul<Vector<From>> for Rotation<From, To> {
+    type Output = Vector<To>;
+    fn mul(self, rhs: Vector<From>) -> Vector<To> {
+        self.apply(&rhs)
+    }
+}
+
+impl Rotation<Body, Ned> {
+    /// Attitude from aerospace ZYX Euler angles (roll, pitch, yaw), rad: `C_b^n = Rz(yaw)
+    /// Ry(pitch) Rx(roll)` (Groves eq. 2.24 transposed).
+    pub fn from_euler_rad(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> Self {
+        Self::from_quaternion(UnitQuaternion::from_euler_angles(
+            roll_rad, pitch_rad, yaw_rad,
+        ))
+    }
+    /// (roll, pitch, yaw), rad: roll and yaw in (-pi, pi], pitch in [-pi/2, pi/2]. Unique for
+    /// |pitch| < pi/2; at +-pi/2 only yaw - roll (or yaw + roll) is defined.
+    pub fn to_euler_rad(&self) -> (f64, f64, f64) {
+        self.q.euler_angles()
+    }
+}
+
+/// The fixed axis swap ENU -> NED: (e, n, u) -> (n, e, -u).
+pub fn enu_to_ned() -> Rotation<Enu, Ned> {
+    Rotation::from_matrix_orthonormal(&Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0))
+}
+
+impl Vector<Ned> {
+    /// The same vector in ENU axes (exact axis swap).
+    pub fn to_enu(&self) -> Vector<Enu> {
+        Vector::new(self.xyz.y, self.xyz.x, -self.xyz.z)
+    }
+}
+
+impl Vector<Enu> {
+    /// The same vector in NED axes (exact axis swap).
+    pub fn to_ned(&self) -> Vector<Ned> {
+        Vector::new(self.xyz.y, self.xyz.x, -self.xyz.z)
+    }
 }
 
 impl Position<Ecef> {
@@ -234,11 +419,12 @@ impl Vector<Enu> {
     }
 }
 
-/// Rotation matrix from ECEF to ENU at geodetic point `lla` (rows: east, north, up).
+/// Rotation matrix from ECEF to ENU at geodetic point `lla` (rows: east, north, up), derived
+/// from [`Lla::ned_to_ecef_matrix`] by the axis swap (exact: a permutation and a sign).
 pub fn enu_rotation(lla: &Lla) -> Matrix3<f64> {
-    let (sl, cl) = lla.lat_rad.sin_cos();
-    let (so, co) = lla.lon_rad.sin_cos();
-    Matrix3::new(-so, co, 0.0, -sl * co, -sl * so, cl, cl * co, cl * so, sl)
+    let c_n_e = lla.ned_to_ecef_matrix();
+    let (north, east, down) = (c_n_e.column(0), c_n_e.column(1), c_n_e.column(2));
+    Matrix3::from_rows(&[east.transpose(), north.transpose(), -down.transpose()])
 }
 
 /// Rotate an ECEF vector by the Earth's rotation during `dt_s` seconds (the Sagnac / Earth
@@ -298,6 +484,65 @@ mod tests {
             let p = lla.to_ecef();
             let back = p.to_lla().to_ecef();
             prop_assert!((back.xyz_m - p.xyz_m).norm() < 1e-3, "{:?} -> {:?}", p, back);
+        }
+
+        /// ZYX Euler angles round trip away from pitch +-90 deg, and the quaternion equals
+        /// the explicit product Rz(yaw) Ry(pitch) Rx(roll).
+        #[test]
+        fn euler_round_trip(roll in -179.9f64..179.9, pitch in -89.0f64..89.0, yaw in -179.9f64..179.9) {
+            let (r, p, y) = (roll.to_radians(), pitch.to_radians(), yaw.to_radians());
+            let c = Rotation::<Body, Ned>::from_euler_rad(r, p, y);
+            let (r2, p2, y2) = c.to_euler_rad();
+            prop_assert!((r2 - r).abs() < 1e-9 && (p2 - p).abs() < 1e-9 && (y2 - y).abs() < 1e-9,
+                "({r}, {p}, {y}) -> ({r2}, {p2}, {y2})");
+            let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, r.cos(), -r.sin(), 0.0, r.sin(), r.cos());
+            let ry = Matrix3::new(p.cos(), 0.0, p.sin(), 0.0, 1.0, 0.0, -p.sin(), 0.0, p.cos());
+            let rz = Matrix3::new(y.cos(), -y.sin(), 0.0, y.sin(), y.cos(), 0.0, 0.0, 0.0, 1.0);
+            prop_assert!((c.matrix() - rz * ry * rx).abs().max() < 1e-12);
+            // A body-forward vector points along the yaw / pitch direction in NED.
+            let fwd = c * Vector::<Body>::new(1.0, 0.0, 0.0);
+            prop_assert!((fwd.xyz - Vector3::new(p.cos() * y.cos(), p.cos() * y.sin(), -p.sin())).norm() < 1e-12);
+        }
+
+        /// Composition and inverse: (C_n^e C_b^n) v = C_n^e (C_b^n v); r^-1 r = identity;
+        /// (b a)^-1 = a^-1 b^-1.
+        #[test]
+        fn composition_and_inverse(lat in -89.0f64..89.0, lon in -180.0f64..180.0,
+                                   roll in -180.0f64..180.0, pitch in -90.0f64..90.0, yaw in -180.0f64..180.0,
+                                   x in -10.0f64..10.0, y in -10.0f64..10.0, z in -10.0f64..10.0) {
+            let c_n_e = Lla::from_deg(lat, lon, 0.0).ned_to_ecef();
+            let c_b_n = Rotation::<Body, Ned>::from_euler_rad(roll.to_radians(), pitch.to_radians(), yaw.to_radians());
+            let v = Vector::<Body>::new(x, y, z);
+            let c_b_e: Rotation<Body, Ecef> = c_n_e * c_b_n;
+            prop_assert!(((c_b_e * v).xyz - (c_n_e * (c_b_n * v)).xyz).norm() < 1e-12);
+            prop_assert!((c_b_e.inverse() * (c_b_e * v) - v).norm() < 1e-12);
+            prop_assert!((c_b_e.inverse() * c_b_e).angle_to(&Rotation::identity()) < 1e-7);
+            let lhs = (c_n_e * c_b_n).inverse();
+            let rhs = c_b_n.inverse() * c_n_e.inverse();
+            prop_assert!(lhs.angle_to(&rhs) < 1e-7);
+            prop_assert!((c_b_e.matrix() - c_n_e.matrix() * c_b_n.matrix()).abs().max() < 1e-12);
+            prop_assert!((c_b_e.inverse().matrix() - c_b_e.matrix().transpose()).abs().max() < 1e-12);
+        }
+
+        /// NED and ENU are the same axes swapped: the typed ENU rotation, the ENU matrix and
+        /// the axis swap of a NED vector agree; down is minus the geodetic up.
+        #[test]
+        fn ned_enu_axis_swap(lat in -90.0f64..=90.0, lon in -180.0f64..180.0,
+                             n in -10.0f64..10.0, e in -10.0f64..10.0, d in -10.0f64..10.0) {
+            let lla = Lla::from_deg(lat, lon, 0.0);
+            let v_n = Vector::<Ned>::new(n, e, d);
+            let v_enu = v_n.to_enu();
+            prop_assert_eq!(v_enu.to_array(), [e, n, -d]);
+            prop_assert_eq!(v_enu.to_ned().to_array(), [n, e, d]);
+            prop_assert!(((enu_to_ned() * v_enu).xyz - v_n.xyz).norm() < 1e-12);
+            let from_ned = lla.ned_to_ecef() * v_n;
+            let from_enu = lla.enu_to_ecef() * v_enu;
+            prop_assert!((from_ned - from_enu).norm() < 1e-12);
+            prop_assert!((enu_rotation(&lla).transpose() * v_enu.xyz - from_ned.xyz).norm() < 1e-12);
+            // Down is the inward ellipsoid normal: one metre down lowers the height by one metre.
+            let p = lla.to_ecef();
+            let below = p + lla.ned_to_ecef() * Vector::<Ned>::new(0.0, 0.0, 1.0);
+            prop_assert!((below.to_lla().height_m + 1.0).abs() < 1e-6);
         }
 
         #[test]

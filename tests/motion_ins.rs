@@ -66,7 +66,7 @@ fn run_ins(tr: &dyn Trajectory, rate_hz: f64) -> (f64, f64, f64) {
         let st = ins.state();
         max_pos = max_pos.max(st.position.distance_m(&truth.position));
         max_vel = max_vel.max((st.velocity_m_s - truth.velocity_m_s).norm());
-        max_att = max_att.max(st.attitude.angle_to(&truth.attitude));
+        max_att = max_att.max(st.attitude.angle_to(&truth.attitude_ecef()));
     }
     (max_pos, max_vel, max_att)
 }
@@ -212,7 +212,7 @@ fn turn_on_biases_propagate_as_expected() {
         } else {
             let b = nalgebra::Vector3::from(model.gyro_bias_rad_s()).norm();
             let want = b * DURATION_S;
-            let got = st.attitude.angle_to(&truth.attitude);
+            let got = st.attitude.angle_to(&truth.attitude_ecef());
             eprintln!(
                 "gyro bias {:.2} deg/h: attitude error {got:.3e} rad, b t = {want:.3e}",
                 b.to_degrees() * 3600.0
@@ -221,3 +221,4 @@ fn turn_on_biases_propagate_as_expected() {
         }
     }
 }
+

@@ -26,14 +26,21 @@
 //! 2.134 and 2.139), resolved from the local NED frame into ECEF. It includes the centrifugal
 //! acceleration, so the specific force is `f = a_e + 2 w_ie x v_e - g`.
 //!
+//! Checked against an outside reference (`tests/ins_reference.rs`, gnss-ins-sim's 120 s car
+//! run): from the true initial state the error-free IMU ends 0.010 m from the truth, all of it
+//! the reference's own position/velocity inconsistency (0.5 mm from the integral of its
+//! velocity), velocity within 1e-5 m/s, attitude within 1e-8 deg.
+//!
 //! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
 //! Systems*, 2nd ed., sections 2.4.7 (gravity), 5.2 (ECEF mechanisation), 5.5 (precise
 //! integration); P. G. Savage, "Strapdown inertial navigation integration algorithm design",
 //! J. Guidance, Control, and Dynamics 21(1) and 21(2), 1998; NIMA TR8350.2 (WGS-84 constants).
 
-use crate::frames::{enu_rotation, Ecef, Position, Vector, OMEGA_EARTH_RAD_S, WGS84_A_M, WGS84_F};
+use crate::frames::{
+    Body, Ecef, Position, Rotation, Vector, OMEGA_EARTH_RAD_S, WGS84_A_M, WGS84_F,
+};
 use crate::inertial::imu::ImuSample;
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// WGS-84 equatorial normal gravity, m/s^2 (NIMA TR8350.2 Table 3.4).
 pub const WGS84_GAMMA_E_M_S2: f64 = 9.780_325_335_9;
@@ -43,15 +50,6 @@ pub const WGS84_SOMIGLIANA_K: f64 = 0.001_931_852_652_41;
 pub const WGS84_E2_GRAVITY: f64 = 6.694_379_990_14e-3;
 /// WGS-84 gravitational constant (with the atmosphere), m^3/s^2 (NIMA TR8350.2 Table 3.1).
 pub const WGS84_GM_M3_S2: f64 = 3.986_004_418e14;
-
-/// Rotation NED (at the geodetic point of `lla`) -> ECEF, `C_n^e`.
-fn c_n_e(lla: &crate::frames::Lla) -> Matrix3<f64> {
-    let r = enu_rotation(lla);
-    let east = r.row(0).transpose();
-    let north = r.row(1).transpose();
-    let up = r.row(2).transpose();
-    Matrix3::from_columns(&[north, east, -up])
-}
 
 /// WGS-84 normal gravity (gravitation plus centrifugal) at `position`, ECEF axes, m/s^2.
 pub fn normal_gravity_ecef(position: &Position<Ecef>) -> Vector3<f64> {
@@ -66,7 +64,7 @@ pub fn normal_gravity_ecef(position: &Position<Ecef>) -> Vector3<f64> {
     let h = lla.height_m;
     let down = g0 * (1.0 - 2.0 / a * (1.0 + WGS84_F + m) * h + 3.0 * h * h / (a * a));
     let north = -8.08e-9 * h * (2.0 * lla.lat_rad).sin();
-    c_n_e(&lla) * Vector3::new(north, 0.0, down)
+    lla.ned_to_ecef_matrix() * Vector3::new(north, 0.0, down)
 }
 
 /// Navigation state: position, velocity w.r.t. the Earth and attitude, all ECEF.
@@ -76,8 +74,9 @@ pub struct NavState {
     pub t_s: f64,
     pub position: Position<Ecef>,
     pub velocity_m_s: Vector<Ecef>,
-    /// Rotation body -> ECEF (`v_e = attitude * v_b`), body axes x fwd, y right, z down.
-    pub attitude: UnitQuaternion<f64>,
+    /// Rotation body -> ECEF (`C_b^e`: `v_e = attitude * v_b`), body axes x fwd, y right, z
+    /// down.
+    pub attitude: Rotation<Body, Ecef>,
 }
 
 /// Increments of the previous interval, for the two-sample corrections.
@@ -125,7 +124,7 @@ impl Strapdown {
             None => (dtheta, dv),
         };
         let omega = Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
-        let q0 = self.state.attitude;
+        let q0 = *self.state.attitude.quaternion();
 
         // Specific-force increment in body axes at the interval start, then ECEF.
         let dv_b = dv
@@ -163,7 +162,7 @@ impl Strapdown {
             t_s: s.t_s,
             position: Position::from_vec(r1),
             velocity_m_s: Vector::from_vec(v1),
-            attitude: q1,
+            attitude: Rotation::from_quaternion(q1),
         };
         self.prev = Some(Previous {
             dtheta,
@@ -203,9 +202,9 @@ mod tests {
     fn stationary_ins_stays_still() {
         let lla = Lla::from_deg(51.0, -1.0, 100.0);
         let p = lla.to_ecef();
-        let q = UnitQuaternion::from_matrix(&c_n_e(&lla));
-        let g_b = q.inverse() * normal_gravity_ecef(&p);
-        let w_b = q.inverse() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
+        let q: Rotation<Body, Ecef> = lla.ned_to_ecef() * Rotation::identity();
+        let g_b = q.inverse().quaternion() * normal_gravity_ecef(&p);
+        let w_b = q.inverse().quaternion() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
         let dt = 0.01;
         let mut ins = Strapdown::new(NavState {
             t_s: 0.0,

@@ -22,7 +22,7 @@
 //! Systems*, 2nd ed., sec. 2.5 (kinematics, Coriolis and centrifugal terms), 4.1-4.2 (what
 //! accelerometers and gyros measure), 5.2.
 
-use crate::frames::OMEGA_EARTH_RAD_S;
+use crate::frames::{Rotation, OMEGA_EARTH_RAD_S};
 use crate::inertial::imu::{ImuError, ImuErrorConfig, ImuErrorModel, ImuGrade, ImuSample};
 use crate::inertial::strapdown::{normal_gravity_ecef, NavState};
 use crate::sim::trajectory::{BodyState, Trajectory};
@@ -89,7 +89,7 @@ pub fn nav_state(s: &BodyState) -> NavState {
         t_s: s.t_s,
         position: s.position,
         velocity_m_s: s.velocity_m_s,
-        attitude: s.attitude,
+        attitude: Rotation::from_quaternion(s.attitude),
     }
 }
 

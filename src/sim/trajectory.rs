@@ -174,8 +174,8 @@
 //! Systems*, 2nd ed., sec. 2.2 (frames), 2.4 (Euler angles, eq. 2.22 Euler-rate to body-rate
 //! relation), 2.5 (kinematics); NIMA TR8350.2 (WGS-84).
 
-use crate::frames::{enu_rotation, Ecef, Lla, Position, Vector, OMEGA_EARTH_RAD_S};
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use crate::frames::{Body, Ecef, Lla, Ned, Position, Rotation, Vector, OMEGA_EARTH_RAD_S};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -217,15 +217,19 @@ impl BodyState {
             - self.attitude.inverse() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S)
     }
 
+    /// Rotation body -> ECEF as a typed rotation (`C_b^e`).
+    pub fn attitude_ecef(&self) -> Rotation<Body, Ecef> {
+        Rotation::from_quaternion(self.attitude)
+    }
+
     /// Rotation body -> local NED frame at the current position (`C_b^n`).
-    pub fn attitude_ned(&self) -> UnitQuaternion<f64> {
-        let c_n_e = ned_to_ecef(&self.position.to_lla());
-        quat_from_matrix(&c_n_e).inverse() * self.attitude
+    pub fn attitude_ned(&self) -> Rotation<Body, Ned> {
+        self.position.to_lla().ned_to_ecef().inverse() * self.attitude_ecef()
     }
 
     /// (roll, pitch, heading) of the body relative to the NED frame at the current position, rad.
     pub fn euler_ned_rad(&self) -> (f64, f64, f64) {
-        self.attitude_ned().euler_angles()
+        self.attitude_ned().to_euler_rad()
     }
 
     /// Position and velocity (w.r.t. the Earth, ECEF) of a point fixed to the body at
@@ -245,8 +249,7 @@ impl BodyState {
 
     /// (roll, pitch, heading) relative to the trajectory's local-level frame, given its origin.
     pub fn euler_local_rad(&self, origin: &Lla) -> (f64, f64, f64) {
-        let c_l_e = ned_to_ecef(origin);
-        (quat_from_matrix(&c_l_e).inverse() * self.attitude).euler_angles()
+        (origin.ned_to_ecef().inverse() * self.attitude_ecef()).to_euler_rad()
     }
 }
 
@@ -701,20 +704,6 @@ fn attitude_mode(
     }
 }
 
-/// Rotation NED (at `lla`) -> ECEF, `C_n^e`.
-pub fn ned_to_ecef(lla: &Lla) -> Matrix3<f64> {
-    // ECEF->ENU rows are (east, north, up); NED axes are (north, east, -up).
-    let r = enu_rotation(lla);
-    let east = r.row(0).transpose();
-    let north = r.row(1).transpose();
-    let up = r.row(2).transpose();
-    Matrix3::from_columns(&[north, east, -up])
-}
-
-fn quat_from_matrix(m: &Matrix3<f64>) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*m))
-}
-
 /// Unit vector of a path with track `psi` and flight-path angle `gamma`, NED.
 fn unit_path(psi: f64, gamma: f64) -> Vector3<f64> {
     let (sp, cp) = psi.sin_cos();
@@ -915,7 +904,7 @@ struct LocalTrajectory {
 
 impl LocalTrajectory {
     fn new(origin: Lla, motion: Motion, attitude: AttitudeMode) -> LocalTrajectory {
-        let c_l_e = ned_to_ecef(&origin);
+        let c_l_e = origin.ned_to_ecef_matrix();
         let breakpoints = match &motion {
             Motion::Segments(s) => {
                 let mut b: Vec<f64> = s.segments.iter().map(|g| g.t0).collect();
@@ -930,7 +919,7 @@ impl LocalTrajectory {
             origin,
             origin_ecef: origin.to_ecef(),
             c_l_e,
-            q_l_e: quat_from_matrix(&c_l_e),
+            q_l_e: *origin.ned_to_ecef().quaternion(),
             motion,
             attitude,
         }
@@ -959,7 +948,8 @@ impl Trajectory for LocalTrajectory {
                 e
             }
         };
-        let q_b_l = UnitQuaternion::from_euler_angles(euler.roll, euler.pitch, euler.heading);
+        let q_b_l = *Rotation::<Body, Ned>::from_euler_rad(euler.roll, euler.pitch, euler.heading)
+            .quaternion();
         let attitude = self.q_l_e * q_b_l;
         let omega_lb = euler.body_rate();
         let omega_ie_b = attitude.inverse() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
@@ -1505,7 +1495,7 @@ struct WaypointSpline {
 impl WaypointSpline {
     fn new(path: &Path, pts: &[[f64; 4]]) -> Result<(Lla, WaypointSpline), TrajectoryError> {
         let origin = Lla::from_deg(pts[0][1], pts[0][2], pts[0][3]);
-        let c_e_l = ned_to_ecef(&origin).transpose();
+        let c_e_l = origin.ned_to_ecef_matrix().transpose();
         let o = origin.to_ecef();
         let times: Vec<f64> = pts.iter().map(|q| q[0]).collect();
         let p: Vec<Vector3<f64>> = pts
