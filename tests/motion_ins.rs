@@ -222,3 +222,81 @@ fn turn_on_biases_propagate_as_expected() {
     }
 }
 
+/// Alignment on the simulator's own IMU (static trajectory, rolled, pitched and turned to
+/// 30 deg): a navigation-grade IMU levels and gyrocompasses within 3 sigma of its grade; a
+/// tactical-grade IMU levels within 3 sigma but its gyrocompass is refused for its gyro grade.
+#[test]
+fn alignment_on_the_simulated_static_imu() {
+    use gnssrx::inertial::align::{
+        align, stillness, AlignConfig, AlignError, HeadingRefusal, HeadingSource, SensorSigmas,
+        Stillness, WindowStats,
+    };
+    let cfg: TrajectoryConfig = toml::from_str(
+        "kind = \"static\"\nlat_deg = 45.0\nlon_deg = 7.0\nheight_m = 300.0\n\
+         attitude = { mode = \"fixed\", heading_deg = 30.0, pitch_deg = -2.0, roll_deg = 3.0 }\n",
+    )
+    .unwrap();
+    let tr = cfg.build().unwrap();
+    let lla = tr.origin();
+    let (r0, p0, y0) = tr.state(0.0).euler_ned_rad();
+    assert!((y0.to_degrees() - 30.0).abs() < 1e-9 && (r0.to_degrees() - 3.0).abs() < 1e-9);
+    let acfg = AlignConfig::default();
+    for grade in [ImuGrade::Navigation, ImuGrade::Tactical] {
+        let imu = ImuConfig {
+            rate_hz: 100.0,
+            grade: Some(grade),
+            errors: None,
+        };
+        let (_, measured) = synthesize(tr.as_ref(), 60.0, &imu, 77).unwrap();
+        let stats = WindowStats::of(&measured).unwrap();
+        assert_eq!(
+            stillness(&stats, &lla, &acfg),
+            Stillness::Static,
+            "{grade:?}"
+        );
+        let sig = SensorSigmas::from_error_config(&grade.errors());
+        let given = HeadingSource::Given {
+            yaw_rad: y0,
+            sigma_rad: 0.01,
+        };
+        let a = align(&measured, &lla, &given, &sig, &acfg).unwrap();
+        let [r, p, _] = a.euler_rad;
+        eprintln!(
+            "{grade:?}: roll {:.2e} deg, pitch {:.2e} deg from truth, sigma {:.2e} deg",
+            (r - r0).to_degrees(),
+            (p - p0).to_degrees(),
+            a.sigma_rad[0].to_degrees()
+        );
+        assert!((r - r0).abs() < 3.0 * a.sigma_rad[0], "{grade:?} {a:?}");
+        assert!((p - p0).abs() < 3.0 * a.sigma_rad[1], "{grade:?} {a:?}");
+        let gc = align(&measured, &lla, &HeadingSource::Gyrocompass, &sig, &acfg);
+        match (grade, gc) {
+            (ImuGrade::Navigation, Ok(a)) => {
+                let dy = a.euler_rad[2] - y0;
+                eprintln!(
+                    "Navigation gyrocompass: yaw {:.3} deg from truth, sigma {:.3} deg",
+                    dy.to_degrees(),
+                    a.sigma_rad[2].to_degrees()
+                );
+                assert!(dy.abs() < 3.0 * a.sigma_rad[2], "{a:?}");
+                assert!(a.sigma_rad[2].to_degrees() < 0.5, "{a:?}");
+                let truth = tr.state(60.0).attitude_ecef();
+                assert!(a.attitude.angle_to(&truth) < 3.0 * a.sigma_rad[2]);
+            }
+            (
+                ImuGrade::Tactical,
+                Err(AlignError::HeadingRefused(HeadingRefusal::GyroTooCoarse {
+                    heading_sigma_rad,
+                    ..
+                })),
+            ) => {
+                eprintln!(
+                    "Tactical gyrocompass refused: sigma {:.1} deg",
+                    heading_sigma_rad.to_degrees()
+                );
+                assert!(heading_sigma_rad > acfg.max_gyrocompass_sigma_rad);
+            }
+            (g, other) => panic!("{g:?}: unexpected {other:?}"),
+        }
+    }
+}
