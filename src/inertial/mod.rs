@@ -11,5 +11,6 @@
 //! navigation); Savage, "Strapdown inertial navigation integration algorithm design", J.
 //! Guidance, Control and Dynamics 21(1-2), 1998.
 
+pub mod allan;
 pub mod imu;
 pub mod strapdown;
