@@ -149,3 +149,125 @@ fn oadev_and_adev_match_allantools_and_the_fit_recovers_the_noise_terms() {
     );
     assert!(!b.at_last_tau && b.tau_s < 60.0, "{b:?}");
 }
+
+/// `gnssrx allan` on the reference file: the JSON curves match allantools, the plot is a PNG,
+/// the grade is a valid `[receiver.imu.errors]` table carrying the fitted N and B.
+#[test]
+fn allan_command_prints_json_plots_and_writes_a_grade() {
+    let Some(csv) = shared_testdata("allan/imu_static_50hz.csv") else {
+        return;
+    };
+    let Some(json) = shared_testdata("allan/allan_reference.json") else {
+        return;
+    };
+    let reference: Value = serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    let dir = std::env::temp_dir().join("gnssrx_allan_cli");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("allan.png");
+    let grade = dir.join("grade.toml");
+    let _ = std::fs::remove_file(&png);
+    let _ = std::fs::remove_file(&grade);
+    let started = std::time::Instant::now();
+    let args: Vec<std::ffi::OsString> = vec![
+        "allan".into(),
+        csv.clone().into(),
+        "--json".into(),
+        "--plot".into(),
+        png.clone().into(),
+        "--grade-out".into(),
+        grade.clone().into(),
+    ];
+    let out = cli_run::gnssrx_json(args);
+    eprintln!("gnssrx allan: {:?}", started.elapsed());
+    assert_eq!(out["rate_hz"].as_f64().unwrap(), 50.0);
+    let cols = out["columns"].as_array().unwrap();
+    assert_eq!(cols.len(), 2);
+    for (c, name) in cols.iter().zip(["gyro_z", "accel_x"]) {
+        let unit = if name == "gyro_z" { "rad_s" } else { "m_s2" };
+        assert_eq!(c["name"].as_str().unwrap(), format!("{name}_{unit}"));
+        let want = f64s(&reference[name]["oadev"]["dev"]);
+        let got = f64s(&c["oadev"]);
+        assert_eq!(got.len(), want.len());
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g / w - 1.0).abs() < MAX_REL_ERR, "{name}: {g} vs {w}");
+        }
+        assert!(c["fit"]["random_walk"]["coefficient"].as_f64().unwrap() > 0.0);
+    }
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    #[derive(serde::Deserialize)]
+    struct Doc {
+        receiver: Rx,
+    }
+    #[derive(serde::Deserialize)]
+    struct Rx {
+        imu: Imu,
+    }
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Imu {
+        errors: gnssrx::inertial::imu::ImuErrorConfig,
+    }
+    let doc: Doc = toml::from_str(&std::fs::read_to_string(&grade).unwrap()).unwrap();
+    let e = doc.receiver.imu.errors;
+    e.validate().unwrap();
+    let n_gyro = cols[0]["fit"]["random_walk"]["coefficient"]
+        .as_f64()
+        .unwrap();
+    let b_accel = cols[1]["fit"]["bias_instability"]["value"]
+        .as_f64()
+        .unwrap();
+    assert!((e.gyro_arw_deg_rt_h / (n_gyro.to_degrees() * 60.0) - 1.0).abs() < 1e-12);
+    assert!((e.accel_bias_instability_ug / (b_accel / 9.806_65e-6) - 1.0).abs() < 1e-12);
+    // ARW 3e-4 rad/sqrt(s) = 1.03 deg/sqrt(h); VRW 1e-3 m/s/sqrt(s) = 0.06 m/s/sqrt(h).
+    assert!(
+        (e.gyro_arw_deg_rt_h - 1.031).abs() < 0.06,
+        "{}",
+        e.gyro_arw_deg_rt_h
+    );
+    assert!(
+        (e.accel_vrw_m_s_rt_h - 0.06).abs() < 0.003,
+        "{}",
+        e.accel_vrw_m_s_rt_h
+    );
+}
+
+/// Bad input: the error names the file, the line and the column; exit code 2.
+#[test]
+fn allan_command_errors_name_file_line_and_column() {
+    let dir = std::env::temp_dir().join("gnssrx_allan_cli_bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |name: &str, text: &str, extra: &[&str]| -> String {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gnssrx"))
+            .arg("allan")
+            .arg(&p)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(2), "{name}");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = run("nan.csv", "t_s,gyro_x\n0,1\n0.1,x\n0.2,3\n", &[]);
+    assert!(e.contains("nan.csv, line 3, column `gyro_x`"), "{e}");
+    let e = run("gap.csv", "t_s,gyro_x\n0,1\n0.1,2\n0.5,3\n", &[]);
+    assert!(
+        e.contains("gap.csv, line 4, column `t_s`") && e.contains("gap"),
+        "{e}"
+    );
+    let e = run(
+        "cols.csv",
+        "t_s,gyro_x\n0,1\n0.1,2\n",
+        &["--columns", "gyro_y"],
+    );
+    assert!(
+        e.contains("cols.csv, line 1") && e.contains("`gyro_y`"),
+        "{e}"
+    );
+    let e = run("norate.csv", "a,b\n1,2\n3,4\n5,6\n", &[]);
+    assert!(
+        e.contains("norate.csv, line 1") && e.contains("--rate-hz"),
+        "{e}"
+    );
+}

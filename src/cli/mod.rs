@@ -9,6 +9,7 @@
 //! folder is named on the command line.
 
 pub mod acquire;
+pub mod allan;
 pub mod demo;
 pub mod info;
 pub mod process;
@@ -58,6 +59,8 @@ pub struct Cli {
 pub enum Command {
     #[command(about = "Find GPS L1 C/A satellites in a sample file (FFT code-phase search)", after_help = OUTPUT_RULE)]
     Acquire(acquire::AcquireArgs),
+    #[command(about = "Allan deviation and noise-term fit (N, B, K) of IMU rate columns of a CSV file", after_help = OUTPUT_RULE)]
+    Allan(allan::AllanArgs),
     #[command(about = "Describe a sample file: format, rate, length, statistics, spectrum", after_help = OUTPUT_RULE)]
     Info(info::InfoArgs),
     #[command(about = "Simulate the built-in scenario and process it end to end", after_help = OUTPUT_RULE)]
@@ -97,6 +100,7 @@ pub fn main() -> ExitCode {
 fn run(command: Command) -> Result<Outcome, CliError> {
     match command {
         Command::Acquire(args) => acquire::run(args),
+        Command::Allan(args) => allan::run(args),
         Command::Info(args) => info::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Process(args) => process::run(args),

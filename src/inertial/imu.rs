@@ -3,7 +3,8 @@
 //! Inputs: ideal IMU samples (from [`crate::sim::imu`] or a file), an [`ImuErrorConfig`] (or
 //! an [`ImuGrade`] preset) and a seed.
 //! Outputs: corrupted samples ([`ImuErrorModel::corrupt`]); CSV files with a header row and
-//! units in the column names ([`write_csv`], [`read_csv`]).
+//! units in the column names ([`write_csv`], [`read_csv`]: seconds from an unstated start, kept
+//! for existing callers; files with a stated clock, axes and kind are `inertial::imu_file`).
 //!
 //! # Samples
 //! An [`ImuSample`] holds *increments* over the interval `(t_s - dt_s, t_s]`: the integral of
@@ -230,6 +231,15 @@ pub enum ImuError {
     Csv {
         path: PathBuf,
         line: usize,
+        reason: String,
+    },
+    /// A field of an IMU file (see `inertial::imu_file`) is malformed: the column or header
+    /// key is named.
+    #[error("IMU file {path}, line {line}, `{field}`: {reason}")]
+    Field {
+        path: PathBuf,
+        line: usize,
+        field: String,
         reason: String,
     },
 }

@@ -13,4 +13,5 @@
 
 pub mod allan;
 pub mod imu;
+pub mod imu_file;
 pub mod strapdown;

@@ -1035,7 +1035,8 @@ pub fn simulate_to_dir(
                     .map_err(|e| SimError::Output(format!("receiver {} IMU: {e}", r.name)))?;
             for (suffix, samples) in [("imu", &measured), ("imu_ideal", &ideal)] {
                 let p = out_dir.join(format!("{}_{suffix}.csv", r.name));
-                crate::inertial::imu::write_csv(&p, samples).map_err(|e| out_err(&p, &e))?;
+                crate::inertial::imu_file::write_gps_file(&p, sim.start, samples)
+                    .map_err(|e| out_err(&p, &e))?;
                 files.push(p.display().to_string());
             }
         }
