@@ -103,8 +103,8 @@ fn shared_gnss_ins_sim_file_with_a_stated_clock() {
     // The first row covers [0, 0.01): its end is the second row's stamp.
     assert_eq!(r0.end, ImuStamp::Gps(t0.add_seconds(0.01)));
     assert!((r0.dt_s - 0.01).abs() < 1e-12);
-    assert!((r0.delta_velocity_m_s[2] / 0.01 + 9.797_886_217_728_393_6).abs() < 1e-9);
-    assert!((r0.delta_angle_rad[0] / 0.01 - 5.923_195_114_520_541_9e-5).abs() < 1e-15);
+    assert!((r0.delta_velocity_m_s[2] / 0.01 + 9.797_886_217_728_394).abs() < 1e-9);
+    assert!((r0.delta_angle_rad[0] / 0.01 - 5.923_195_114_520_542e-5).abs() < 1e-15);
     let last = file.records.last().unwrap();
     assert_eq!(last.end, ImuStamp::Gps(t0.add_seconds(120.01)));
     // The same file read on the receiver's clock: 4 MHz, time_s = 0 at sample 1000.

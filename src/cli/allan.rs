@@ -163,7 +163,7 @@ fn read_table(
             let nominal = time[1].1 - time[0].1;
             for w in time.windows(2) {
                 let s = w[1].1 - w[0].1;
-                if !(s > 0.0) {
+                if s.is_nan() || s <= 0.0 {
                     return Err(format!(
                         "{p}, line {}, column `{name}`: time goes backwards or repeats",
                         w[1].0

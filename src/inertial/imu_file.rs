@@ -214,7 +214,7 @@ impl ImuFile {
 pub const GPS_FILE_COLUMNS: &str =
     "gps_week,gps_tow_s,dt_s,dv_x_m_s,dv_y_m_s,dv_z_m_s,dtheta_x_rad,dtheta_y_rad,dtheta_z_rad";
 
-/// Write `records` (GPS stamps) as an increment file in FRD with `ending` intervals
+/// Write `records` (stamped on `clock`) as an increment file in FRD with `ending` intervals
 /// (shortest round-trip decimals: reading it back gives the same numbers).
 pub fn write_records(path: &Path, clock: ImuClock, records: &[ImuRecord]) -> Result<(), ImuError> {
     let io_err = |source| ImuError::Io {
@@ -223,7 +223,8 @@ pub fn write_records(path: &Path, clock: ImuClock, records: &[ImuRecord]) -> Res
     };
     let file = std::fs::File::create(path).map_err(io_err)?;
     let mut w = std::io::BufWriter::new(file);
-    writeln!(w, "# axes = FRD\n# interval = ending").map_err(io_err)?;
+    // FRD and `ending` are the defaults, so the GPS-stamped file needs no `#` line and stays one
+    // header row plus one row per sample.
     let sensors = "dv_x_m_s,dv_y_m_s,dv_z_m_s,dtheta_x_rad,dtheta_y_rad,dtheta_z_rad";
     match clock {
         ImuClock::Gps => writeln!(w, "gps_week,gps_tow_s,dt_s,{sensors}"),
@@ -319,6 +320,9 @@ enum Raw {
     Rx(u64),
 }
 
+/// A parsed row: line, stamp, `dt_s` column, the six sensor values, the untyped `time_s`.
+type RawRow = (usize, Raw, Option<f64>, [f64; 6], Option<f64>);
+
 /// Read an IMU file (see the module doc for the format).
 pub fn read_file(path: &Path, opts: &ImuReadOptions) -> Result<ImuFile, ImuError> {
     let file = std::fs::File::open(path).map_err(|source| ImuError::Io {
@@ -336,7 +340,7 @@ pub fn read_file(path: &Path, opts: &ImuReadOptions) -> Result<ImuFile, ImuError
     let mut header_week: Option<i32> = None;
     let mut rate: Option<f64> = None;
     let mut cols: Vec<(String, Col)> = Vec::new();
-    let mut raw: Vec<(usize, Raw, Option<f64>, [f64; 6], Option<f64>)> = Vec::new();
+    let mut raw: Vec<RawRow> = Vec::new();
     let mut has_rates = None;
     for (i, line) in std::io::BufReader::new(file).lines().enumerate() {
         let n = i + 1;
@@ -551,7 +555,7 @@ pub fn read_file(path: &Path, opts: &ImuReadOptions) -> Result<ImuFile, ImuError
     for j in 1..k {
         let s = spacing[j - 1];
         let (line, _, dt, _, _) = raw[j];
-        if !(s > 0.0) {
+        if s.is_nan() || s <= 0.0 {
             return Err(err(
                 line,
                 &time_field,
