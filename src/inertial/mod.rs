@@ -13,5 +13,7 @@
 //! Guidance, Control and Dynamics 21(1-2), 1998.
 
 pub mod align;
+pub mod allan;
 pub mod imu;
+pub mod imu_file;
 pub mod strapdown;
