@@ -13,17 +13,8 @@ fn bench(c: &mut Criterion) {
         dynamics: Dynamics::Vehicle,
         ..Default::default()
     };
-    let start = VectorFilter::new(
-        cfg,
-        &p,
-        &Vector::zero(),
-        100.0,
-        1.0,
-        5.0,
-        0.5,
-        (5.0, 0.5),
-    )
-    .expect("valid settings");
+    let start = VectorFilter::new(cfg, &p, &Vector::zero(), 100.0, 1.0, 5.0, 0.5, (5.0, 0.5))
+        .expect("valid settings");
     // Twelve lines of sight spread over the sky (azimuth 30 deg apart, elevations 15-75 deg).
     let rot = p.enu_rotation().transpose();
     let los: Vec<Vector<_>> = (0..12)

@@ -11,6 +11,10 @@
 //! - One satellite blocked 5 s while the others track: it resumes with no search and its
 //!   pseudorange at resumption is within 10 m of the truth (single difference against a
 //!   satellite that was never blocked, so the receiver clock cancels).
+//! - `cn0_staircase.toml` shortened (36 dB-Hz falling 2 dB every 4 s, 48 s, so the first fix
+//!   comes before the signals weaken), 5 seeds: the true C/N0 at which each satellite's
+//!   observations stop (the end of their first continuous run), mean over satellites and
+//!   seeds: vector at least 3 dB below scalar.
 //! - `drive.toml` at 45 dB-Hz: vector raw RMS within 10 % of scalar or better.
 //! - `highdyn.toml` (10 g pull-up and push-over, 10 g turns, 40 g/s jerks) with its straight
 //!   first segment lengthened from 2 s to 9 s, so that the manoeuvres start after the assisted
@@ -36,6 +40,8 @@ const MAX_RETURN_DELAY_S: f64 = 1.0;
 const MAX_RESUME_PSEUDORANGE_ERROR_M: f64 = 10.0;
 /// A mean NIS this far from 1 (either way, as a factor) means the noise model is wrong.
 const MAX_NIS_FACTOR: f64 = 3.0;
+/// Issue 12: vector keeps lock at least this much below scalar's C/N0, dB.
+const MIN_VECTOR_CN0_ADVANTAGE_DB: f64 = 3.0;
 /// Start of the simulated files' week time, s (every scenario used starts there).
 const START_TOW_S: f64 = 518_760.0;
 
@@ -269,11 +275,16 @@ fn a_satellite_blocked_for_5_s_resumes_on_the_filter_without_a_search() {
 
 /// The simulator's true pseudoranges at file time `t` (the nearest row of `*_sats.csv`).
 fn truth_pseudoranges(path: &Path, t: f64) -> BTreeMap<u8, f64> {
+    truth_column(path, t, "pseudorange_m")
+}
+
+/// Column `name` of the simulator's `*_sats.csv` per PRN at file time `t` (nearest row).
+fn truth_column(path: &Path, t: f64, name: &str) -> BTreeMap<u8, f64> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
-    let (ct, cp, cr) = (col("t_rx_s"), col("prn"), col("pseudorange_m"));
+    let (ct, cp, cr) = (col("t_rx_s"), col("prn"), col(name));
     let mut best: BTreeMap<u8, (f64, f64)> = BTreeMap::new();
     for l in lines {
         let v: Vec<&str> = l.split(',').collect();
@@ -300,13 +311,28 @@ fn vector_matches_or_beats_scalar_on_a_drive_at_45_dbhz() {
         &sim,
     );
     simulate(&sc, &sim);
-    let scalar = process_with(&sim, "car", "scalar", "vehicle", &tmp("vector_drive_scalar"));
-    let vector = process_with(&sim, "car", "vector", "vehicle", &tmp("vector_drive_vector"));
+    let scalar = process_with(
+        &sim,
+        "car",
+        "scalar",
+        "vehicle",
+        &tmp("vector_drive_scalar"),
+    );
+    let vector = process_with(
+        &sim,
+        "car",
+        "vector",
+        "vehicle",
+        &tmp("vector_drive_vector"),
+    );
     for k in ["horizontal_rms_m", "vertical_rms_m"] {
         let s = f(&scalar, &["stats_raw", k]);
         let v = f(&vector, &["stats_raw", k]);
         println!("drive at 45 dB-Hz, raw {k}: scalar {s:.3} m, vector {v:.3} m");
-        assert!(v <= MAX_VECTOR_RMS_RATIO * s, "{k}: vector {v} vs scalar {s}");
+        assert!(
+            v <= MAX_VECTOR_RMS_RATIO * s,
+            "{k}: vector {v} vs scalar {s}"
+        );
     }
     println!(
         "velocity RMS: scalar {:.3} m/s, vector {:.3} m/s",
@@ -330,8 +356,20 @@ fn vector_keeps_every_channel_through_10_g_and_40_g_per_s() {
         &sim,
     );
     simulate(&sc, &sim);
-    let scalar = process_with(&sim, "missile", "scalar", "aircraft", &tmp("vector_hd_scalar"));
-    let vector = process_with(&sim, "missile", "vector", "aircraft", &tmp("vector_hd_vector"));
+    let scalar = process_with(
+        &sim,
+        "missile",
+        "scalar",
+        "aircraft",
+        &tmp("vector_hd_scalar"),
+    );
+    let vector = process_with(
+        &sim,
+        "missile",
+        "vector",
+        "aircraft",
+        &tmp("vector_hd_vector"),
+    );
     let (s, v) = (losses(&scalar), losses(&vector));
     println!("highdyn (PRN, lock losses, searches): scalar {s:?}; vector {v:?}");
     assert!(v.len() >= 5, "{v:?}");
@@ -342,5 +380,66 @@ fn vector_keeps_every_channel_through_10_g_and_40_g_per_s() {
         "raw horizontal RMS: scalar {:.1} m, vector {:.2} m",
         f(&scalar, &["stats_raw", "horizontal_rms_m"]),
         f(&vector, &["stats_raw", "horizontal_rms_m"])
+    );
+}
+
+/// Per satellite, the end of its first continuous run of observations (no gap over 1 s), s
+/// from the file start.
+fn end_of_first_run(obs: &[ObservationEpoch]) -> BTreeMap<u8, f64> {
+    observed_times(obs)
+        .into_iter()
+        .map(|(prn, ts)| {
+            let mut last = ts[0];
+            for &t in &ts[1..] {
+                if t - last > 1.0 {
+                    break;
+                }
+                last = t;
+            }
+            (prn, last)
+        })
+        .collect()
+}
+
+#[test]
+fn vector_holds_lock_3_db_below_scalar_on_a_cn0_staircase() {
+    let mut sums = BTreeMap::new();
+    for seed in 1..=5u64 {
+        let sim = tmp(&format!("vector_staircase_{seed}_sim"));
+        let mut sc = edited_scenario(
+            "cn0_staircase.toml",
+            &[
+                ("duration_s = 95.0", "duration_s = 48.0"),
+                ("dbhz = 50.0", "dbhz = 36.0"),
+                ("every_s = 5.0", "every_s = 4.0"),
+            ],
+            &sim,
+        );
+        sc.seed = seed;
+        simulate(&sc, &sim);
+        for mode in ["scalar", "vector"] {
+            let out = tmp(&format!("vector_staircase_{seed}_{mode}"));
+            process(&sim, "rx", mode, &out);
+            let obs = read_obs(out.join("obs.rnx")).unwrap().epochs;
+            let ends = end_of_first_run(&obs);
+            let mut cn0s = Vec::new();
+            for (prn, t) in &ends {
+                let cn0 = truth_column(&sim.join("rx_sats.csv"), *t, "cn0_dbhz")[prn];
+                cn0s.push((*prn, cn0));
+            }
+            println!("seed {seed} {mode}: C/N0 at loss of lock {cn0s:?}");
+            let e: &mut (f64, usize) = sums.entry(mode).or_insert((0.0, 0));
+            for (_, c) in cn0s {
+                e.0 += c;
+                e.1 += 1;
+            }
+        }
+    }
+    let mean = |m: &str| sums[m].0 / sums[m].1 as f64;
+    let (s, v) = (mean("scalar"), mean("vector"));
+    println!("mean C/N0 at loss of lock: scalar {s:.2} dB-Hz, vector {v:.2} dB-Hz");
+    assert!(
+        s - v >= MIN_VECTOR_CN0_ADVANTAGE_DB,
+        "scalar {s}, vector {v}"
     );
 }

@@ -634,7 +634,9 @@ impl TrackingChannel {
             if let Some(v) = self.noise_ref.push(p, noise_per_period) {
                 self.cn0_noise_ref = Some(v);
                 let present = v >= self.cfg.lock_cn0_dbhz;
-                self.code_lock.update(present);
+                if !self.vector_lock_test() {
+                    self.code_lock.update(present);
+                }
                 let weak = if self.signal == SignalLevel::Weak {
                     v < self.cfg.weak_cn0_dbhz + WEAK_EXIT_MARGIN_DB
                 } else {
@@ -705,6 +707,9 @@ impl TrackingChannel {
         if self.nwpr_aligned {
             if let Some(m) = self.nwpr.push(p) {
                 self.cn0 = Some(m);
+                if self.vector_lock_test() {
+                    self.code_lock.update(m >= self.cfg.vector_lock_cn0_dbhz);
+                }
             }
         }
         if at_edge {
@@ -725,6 +730,14 @@ impl TrackingChannel {
         }
         self.bit_sum += p.re;
         self.bit_periods += 1;
+    }
+
+    /// Whether the signal-present test is the steered one (NWPR against
+    /// `vector_lock_cn0_dbhz`) rather than the 1 ms noise-reference test: while a navigation
+    /// filter steers a bit-synchronised channel. A coasting channel resumes on the
+    /// noise-reference test.
+    fn vector_lock_test(&self) -> bool {
+        self.steering != Steering::Scalar && self.state == ChannelState::BitSynced
     }
 
     /// Switch to (or from) the weak-signal settings.
@@ -917,6 +930,18 @@ impl TrackingChannel {
                 self.nco = NcoCommand::carrier_aided(f, dc);
             }
             Steering::Vector(cmd) => {
+                // Without phase lock below the scalar signal-present level the residual PLL
+                // would only wander on noise: the carrier then follows the filter's Doppler
+                // (the VFLL) with the residual held, and the PLL runs again (to re-lock) once
+                // the C/N0 is back above that level.
+                let hold = self.carrier_lock == CarrierLock::Weak
+                    && self.cn0.map_or(true, |c| c < self.cfg.lock_cn0_dbhz);
+                let f = if hold {
+                    self.carrier.reset(self.carrier_residual_hz);
+                    self.carrier_residual_hz
+                } else {
+                    f
+                };
                 self.carrier_residual_hz = f;
                 self.nco = NcoCommand {
                     code_rate_hz: cmd.code_rate_hz,

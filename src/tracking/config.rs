@@ -78,6 +78,12 @@ pub struct ChannelConfig {
     pub weak_lock_max_ms: u32,
     /// Signal-present threshold on the noise-reference C/N0, dB-Hz (25).
     pub lock_cn0_dbhz: f64,
+    /// Signal-present threshold of a bit-synchronised channel steered by a navigation filter,
+    /// on the reported (NWPR, `cn0_window_ms`) C/N0, dB-Hz (20). The filter carries code and
+    /// frequency, so the channel only has to tell signal from noise: NWPR over 500 ms of
+    /// whole bits (25 bits of 3 dB SNR at 20 dB-Hz) does that far below the 1 ms
+    /// noise-reference test's 25 dB-Hz.
+    pub vector_lock_cn0_dbhz: f64,
     /// Consecutive failing windows that declare loss of lock (3).
     pub lost_windows: u32,
     /// Phase-lock threshold on the noise-corrected cos 2 phi (0.6).
@@ -124,6 +130,7 @@ impl ChannelConfig {
             pld_coherent_ms: 10,
             weak_lock_max_ms: 2000,
             lock_cn0_dbhz: 25.0,
+            vector_lock_cn0_dbhz: 20.0,
             lost_windows: 3,
             pld_threshold: 0.6,
             cn0_window_ms: 500,
