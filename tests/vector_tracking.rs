@@ -238,7 +238,9 @@ fn a_satellite_blocked_for_5_s_resumes_on_the_filter_without_a_search() {
         .expect("the blocked satellite is tracked")
         .clone();
     assert_eq!(c["searches"], 0, "{c}");
-    assert!(f(&c, &["coasted_s"]) >= 4.0, "{c}");
+    // Loss is declared after three 500 ms NWPR windows below 20 dB-Hz: the rest of the 5 s
+    // is coasted.
+    assert!(f(&c, &["coasted_s"]) >= 3.0, "{c}");
     let obs = read_obs(out.join("obs.rnx")).unwrap().epochs;
     let epoch = obs
         .iter()

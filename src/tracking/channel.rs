@@ -48,7 +48,7 @@
 use crate::dsp::{Correlations, Correlator, CorrelatorConfig, NcoCommand, SampleBlock};
 use crate::signal::{Prn, CODE_PERIODS_PER_BIT};
 use crate::tracking::bitsync::BitSync;
-use crate::tracking::cn0::{M2m4, NoiseReferenceCn0, Nwpr};
+use crate::tracking::cn0::{Cn0Window, M2m4, NoiseReferenceCn0, Nwpr};
 use crate::tracking::config::{ChannelConfig, ChannelError};
 use crate::tracking::discriminators as disc;
 use crate::tracking::lock::{Hysteresis, PhaseLockDetector};
@@ -232,6 +232,8 @@ pub struct TrackingChannel {
     lock_losses: u32,
     reacquisitions: u32,
     coasted_ms: u64,
+    /// Consecutive passing signal-present windows while coasting.
+    coast_present: u32,
     reacq_buf: Vec<Complex32>,
     reacq_start: Option<(SampleIndex, f64)>,
     reacq_wait_ms: u64,
@@ -301,6 +303,7 @@ impl TrackingChannel {
             lock_losses: 0,
             reacquisitions: 0,
             coasted_ms: 0,
+            coast_present: 0,
             reacq_buf: Vec::new(),
             reacq_start: None,
             reacq_wait_ms: 0,
@@ -634,7 +637,13 @@ impl TrackingChannel {
             if let Some(v) = self.noise_ref.push(p, noise_per_period) {
                 self.cn0_noise_ref = Some(v);
                 let present = v >= self.cfg.lock_cn0_dbhz;
-                if !self.vector_lock_test() {
+                if self.state == ChannelState::Coasting {
+                    // Resume only on `lost_windows` passing windows in a row: noise alone
+                    // passes one 100 ms window now and then.
+                    self.coast_present = if present { self.coast_present + 1 } else { 0 };
+                    self.code_lock
+                        .update(present && self.coast_present >= self.cfg.lost_windows);
+                } else if !self.vector_lock_test() {
                     self.code_lock.update(present);
                 }
                 let weak = if self.signal == SignalLevel::Weak {
@@ -705,10 +714,22 @@ impl TrackingChannel {
             self.nwpr.align();
         }
         if self.nwpr_aligned {
-            if let Some(m) = self.nwpr.push(p) {
+            let w = self.nwpr.push_window(p);
+            if let Cn0Window::Estimate(m) = w {
                 self.cn0 = Some(m);
-                if self.vector_lock_test() {
-                    self.code_lock.update(m >= self.cfg.vector_lock_cn0_dbhz);
+            }
+            if self.vector_lock_test() {
+                match w {
+                    Cn0Window::Estimate(m) => {
+                        self.code_lock.update(m >= self.cfg.vector_lock_cn0_dbhz);
+                    }
+                    Cn0Window::NoSignal => {
+                        self.code_lock.update(false);
+                    }
+                    Cn0Window::NoNoise => {
+                        self.code_lock.update(true);
+                    }
+                    Cn0Window::Pending => {}
                 }
             }
         }
@@ -1073,6 +1094,7 @@ impl TrackingChannel {
     /// commands; no bits and no C/N0 until the signal is present again.
     fn enter_coasting(&mut self) {
         self.lock_losses += 1;
+        self.coast_present = 0;
         self.set_phase(ChannelState::Coasting);
         self.phase_lock.set(false);
         self.bit_start = None;

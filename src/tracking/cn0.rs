@@ -75,11 +75,19 @@ impl Nwpr {
 
     /// Add one prompt; returns C/N0 (dB-Hz) when `k` groups are complete.
     pub fn push(&mut self, p: Complex64) -> Option<f64> {
+        match self.push_window(p) {
+            Cn0Window::Estimate(v) => Some(v),
+            _ => None,
+        }
+    }
+
+    /// Add one prompt; says whether a window completed and what it found.
+    pub fn push_window(&mut self, p: Complex64) -> Cn0Window {
         self.sum += p;
         self.wide += p.norm_sqr();
         self.in_group += 1;
         if self.in_group < self.m {
-            return None;
+            return Cn0Window::Pending;
         }
         if self.wide > 0.0 {
             self.ratio_sum += self.sum.norm_sqr() / self.wide;
@@ -89,7 +97,7 @@ impl Nwpr {
         self.in_group = 0;
         self.groups += 1;
         if self.groups < self.k {
-            return None;
+            return Cn0Window::Pending;
         }
         let mu = self.ratio_sum / self.k as f64;
         self.ratio_sum = 0.0;
@@ -97,10 +105,26 @@ impl Nwpr {
         let m = self.m as f64;
         // mu >= m: no noise left to measure (a noise-free input); mu <= 1: no signal.
         if mu >= m {
-            return None;
+            return Cn0Window::NoNoise;
         }
-        reported_db((mu - 1.0) / (m - mu) / self.t_s)
+        match reported_db((mu - 1.0) / (m - mu) / self.t_s) {
+            Some(v) => Cn0Window::Estimate(v),
+            None => Cn0Window::NoSignal,
+        }
     }
+}
+
+/// What one prompt did to a windowed C/N0 estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Cn0Window {
+    /// The window is not complete yet.
+    Pending,
+    /// The window's estimate, dB-Hz.
+    Estimate(f64),
+    /// The window found no signal power above the noise (the estimate is undefined).
+    NoSignal,
+    /// The window found no noise to measure (a noise-free input: a very strong signal).
+    NoNoise,
 }
 
 /// M2M4 estimator over windows of `n` prompts.
