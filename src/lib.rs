@@ -5,6 +5,7 @@
 //! modules (rooms) and the types between them (doors).
 
 pub mod acquisition;
+pub mod atmosphere;
 pub mod cli;
 pub mod deep;
 pub mod dsp;

@@ -1,16 +1,19 @@
-//! Navigation data: LNAV message fields, ephemerides, satellite states, ionosphere and UTC.
+//! Navigation data: LNAV message fields, ephemerides, satellite states, ionosphere
+//! coefficients and UTC (the Klobuchar model itself is in [`crate::atmosphere`]).
 //!
 //! Inputs: decoded LNAV subframes (from tracking or the golden vectors), RINEX navigation
 //! records, or simulator truth. Outputs: [`Ephemeris`] records in SI units, satellite states
 //! through the [`OrbitSource`] trait that PVT, RTK and the simulator all take.
 //! Units: seconds, metres, radians (semicircles are converted at the LNAV/RINEX door).
 //! References: IS-GPS-200 section 20.3 (LNAV), Table 20-IV (orbit equations), 20.3.3.5.2.4
-//! (GPS-UTC offset), 20.3.3.5.2.5 (Klobuchar model).
+//! (GPS-UTC offset).
 
 pub mod almanac;
 pub mod ephemeris;
-pub mod klobuchar;
 pub mod lnav;
+
+/// The Klobuchar model and its coefficients live in the atmosphere room; these paths remain.
+pub use crate::atmosphere::{klobuchar, IonoParams};
 
 pub use almanac::Almanac;
 pub use ephemeris::{
@@ -18,15 +21,6 @@ pub use ephemeris::{
 };
 
 use crate::time::GpsTime;
-
-/// Klobuchar ionosphere coefficients as broadcast in subframe 4 page 18 (IS-GPS-200
-/// 20.3.3.5.1.7), in SI units: alpha in s, s/semicircle, s/semicircle^2, s/semicircle^3; beta
-/// in s, s/semicircle, ... (the model keeps semicircles, as the ICD defines it).
-#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
-pub struct IonoParams {
-    pub alpha: [f64; 4],
-    pub beta: [f64; 4],
-}
 
 /// UTC parameters of subframe 4 page 18 (IS-GPS-200 20.3.3.5.1.6), SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]

@@ -2,6 +2,9 @@
 //! least squares with a Bancroft start, elevation mask, DOP, velocity and clock drift from
 //! Doppler, and RAIM (residual chi-square test, exclusion of one faulty satellite).
 //!
+//! The predictions and their design rows come from the measurement model ([`model`]), which
+//! the navigation filters share.
+//!
 //! Inputs: an [`ObservationEpoch`] (pseudoranges tagged with the receiver clock's GPS time),
 //! an [`OrbitSource`] (broadcast ephemerides), optional Klobuchar coefficients, a
 //! [`PvtConfig`]. Outputs: [`PvtSolution`] (ECEF position, velocity, clock bias and drift, DOP,
@@ -15,6 +18,7 @@
 
 pub mod bancroft;
 pub mod corrections;
+pub mod model;
 pub mod raim;
 pub mod smoothing;
 pub mod stats;
@@ -24,12 +28,14 @@ pub use raim::RaimStatus;
 pub use smoothing::{HatchConfig, HatchFilter};
 pub use stats::{AccuracyStats, StatsReference};
 
-use crate::frames::{Ecef, Position, Vector, OMEGA_EARTH_RAD_S};
+use crate::atmosphere::AtmosphereModel;
+use crate::frames::{Ecef, Position, Vector};
 use crate::navdata::{IonoParams, OrbitSource, SatState};
 use crate::observables::ObservationEpoch;
 use crate::signal::{Prn, L1_WAVELENGTH_M};
 use crate::time::GpsTime;
 use crate::units::SPEED_OF_LIGHT_M_S;
+use model::{ReceiverPoint, SatGeometry};
 use nalgebra::{Matrix4, Vector3, Vector4};
 use serde::{Serialize, Serializer};
 
@@ -218,14 +224,11 @@ struct Linearised {
 #[derive(Debug, Clone, Copy)]
 struct Row {
     idx: usize,
-    los: Vector3<f64>,
+    geometry: SatGeometry,
     residual_m: f64,
     weight: f64,
-    az_rad: f64,
-    el_rad: f64,
     iono_m: f64,
     tropo_m: f64,
-    travel_s: f64,
 }
 
 struct Fit {
@@ -239,7 +242,8 @@ struct Fit {
 #[derive(Clone, Copy)]
 struct EpochContext<'a> {
     cfg: &'a PvtConfig,
-    iono: Option<&'a IonoParams>,
+    /// The corrections applied (the Klobuchar coefficients only when `cfg.iono`).
+    atmosphere: AtmosphereModel,
     t_rx: GpsTime,
 }
 
@@ -251,61 +255,42 @@ fn linearise(
     ctx: EpochContext<'_>,
     apply_mask: bool,
 ) -> Linearised {
-    let EpochContext { cfg, iono, t_rx } = ctx;
-    let lla = pos.to_lla();
-    let near_earth = (6.0e6..7.0e6).contains(&pos.xyz_m.norm());
+    let EpochContext {
+        cfg,
+        atmosphere,
+        t_rx,
+    } = ctx;
+    let rx = ReceiverPoint::new(*pos);
     let mask = cfg.elevation_mask_deg.to_radians();
-    let iono_params = if cfg.iono { iono } else { None };
     let mut rows = Vec::with_capacity(cands.len());
     let mut below_mask = Vec::new();
     for (i, c) in cands.iter().enumerate() {
         if !include[i] {
             continue;
         }
-        let mut travel = (c.state.position - *pos).norm() / SPEED_OF_LIGHT_M_S;
-        let mut sat = corrections::sagnac_rotate(&c.state.position, travel);
-        travel = (sat - *pos).norm() / SPEED_OF_LIGHT_M_S;
-        sat = corrections::sagnac_rotate(&c.state.position, travel);
-        let d = sat - *pos;
-        let rho = d.norm();
-        let los = d.xyz / rho;
-        let (az, el) = if near_earth {
-            pos.azimuth_elevation(&sat)
-        } else {
-            (0.0, std::f64::consts::FRAC_PI_2)
-        };
-        if apply_mask && near_earth && el < mask {
+        let geometry = model::sat_geometry(&c.state, &rx);
+        let (az, el) = (geometry.azimuth_rad, geometry.elevation_rad);
+        if apply_mask && rx.near_earth && el < mask {
             below_mask.push((i, az, el));
             continue;
         }
-        let (iono_m, tropo_m) = if near_earth {
-            (
-                corrections::iono_delay_m(iono_params, &lla, az, el, t_rx),
-                corrections::tropo_delay_m(cfg.tropo, cfg.tropo_mapping, &lla, el),
-            )
-        } else {
-            (0.0, 0.0)
-        };
-        let predicted =
-            rho + clock_m - SPEED_OF_LIGHT_M_S * c.state.clock_bias_s + iono_m + tropo_m;
+        let (iono_m, tropo_m) = model::atmosphere_delays_m(&atmosphere, &rx, &geometry, t_rx);
+        let predicted = model::pseudorange_from_parts(&c.state, geometry, clock_m, iono_m, tropo_m);
         let var = cfg.errors.variance_m2(
             cfg.weighting,
             el,
             c.cn0_dbhz,
             iono_m,
-            iono_params.is_some(),
+            atmosphere.iono.is_some(),
             cfg.tropo,
         );
         rows.push(Row {
             idx: i,
-            los,
-            residual_m: c.pseudorange_m - predicted,
+            geometry,
+            residual_m: c.pseudorange_m - predicted.pseudorange_m,
             weight: 1.0 / var,
-            az_rad: az,
-            el_rad: el,
             iono_m,
             tropo_m,
-            travel_s: travel,
         });
     }
     Linearised { rows, below_mask }
@@ -316,7 +301,7 @@ fn normal_equations(rows: &[Row], weighted: bool) -> (Matrix4<f64>, Vector4<f64>
     let mut n = Matrix4::zeros();
     let mut b = Vector4::zeros();
     for r in rows {
-        let h = Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
+        let h = Vector4::from(model::design_row(&r.geometry.los));
         let w = if weighted { r.weight } else { 1.0 };
         n += h * h.transpose() * w;
         b += h * (w * r.residual_m);
@@ -407,15 +392,9 @@ pub fn solve_epoch(
         {
             continue;
         }
-        // Transmit time by the satellite clock, then in GPS time (IS-GPS-200 20.3.3.3.3.1).
-        let t_sv = epoch
-            .t_rx
-            .add_seconds(-s.pseudorange_m / SPEED_OF_LIGHT_M_S);
-        let Some(first) = orbits.sat_state(s.prn, t_sv) else {
-            continue;
-        };
-        let t_tx = t_sv.add_seconds(-first.clock_bias_s);
-        let Some(state) = orbits.sat_state(s.prn, t_tx) else {
+        let Some((_, state)) =
+            model::transmit_state_from_pseudorange(orbits, s.prn, epoch.t_rx, s.pseudorange_m)
+        else {
             continue;
         };
         cands.push(Candidate {
@@ -433,7 +412,11 @@ pub fn solve_epoch(
     }
     let ctx = EpochContext {
         cfg,
-        iono,
+        atmosphere: AtmosphereModel {
+            iono: if cfg.iono { iono.copied() } else { None },
+            tropo: cfg.tropo,
+            tropo_mapping: cfg.tropo_mapping,
+        },
         t_rx: epoch.t_rx,
     };
     let all = vec![true; cands.len()];
@@ -496,7 +479,7 @@ pub fn solve_epoch(
         }
     }
     let rot = fit.position.enu_rotation();
-    let los_enu: Vec<Vector3<f64>> = fit.lin.rows.iter().map(|r| rot * r.los).collect();
+    let los_enu: Vec<Vector3<f64>> = fit.lin.rows.iter().map(|r| rot * r.geometry.los).collect();
     let dop = dop_from_enu_los(&los_enu).ok_or(NoFix::NotConverged)?;
     if dop.gdop > cfg.max_gdop {
         return Err(NoFix::PoorGeometry { gdop: dop.gdop });
@@ -511,8 +494,8 @@ pub fn solve_epoch(
         .iter()
         .map(|r| SatResidual {
             prn: cands[r.idx].prn,
-            azimuth_deg: r.az_rad.to_degrees(),
-            elevation_deg: r.el_rad.to_degrees(),
+            azimuth_deg: r.geometry.azimuth_rad.to_degrees(),
+            elevation_deg: r.geometry.elevation_rad.to_degrees(),
             residual_m: Some(r.residual_m),
             iono_m: r.iono_m,
             tropo_m: r.tropo_m,
@@ -530,8 +513,8 @@ pub fn solve_epoch(
     for r in unused.rows {
         residuals.push(SatResidual {
             prn: cands[r.idx].prn,
-            azimuth_deg: r.az_rad.to_degrees(),
-            elevation_deg: r.el_rad.to_degrees(),
+            azimuth_deg: r.geometry.azimuth_rad.to_degrees(),
+            elevation_deg: r.geometry.elevation_rad.to_degrees(),
             residual_m: Some(r.residual_m),
             iono_m: r.iono_m,
             tropo_m: r.tropo_m,
@@ -570,7 +553,8 @@ pub fn solve_epoch(
 }
 
 /// Velocity and clock drift from the Doppler of the used satellites (Misra & Enge 6.3):
-/// -lambda * D = los . (v_sat - v_rx) + drift - c * sat_drift (+ Earth rotation rate term).
+/// -lambda * D = the range rate of [`model::predict_range_rate`], solved for the receiver's
+/// velocity and clock drift.
 fn solve_velocity(cands: &[Candidate], fit: &Fit) -> Option<(Vector<Ecef>, f64)> {
     let rows: Vec<(&Row, f64)> = fit
         .lin
@@ -581,29 +565,20 @@ fn solve_velocity(cands: &[Candidate], fit: &Fit) -> Option<(Vector<Ecef>, f64)>
     if rows.len() < 4 {
         return None;
     }
-    let rr = fit.position.xyz_m;
     let mut v = Vector4::<f64>::zeros();
     for _ in 0..3 {
         let mut n = Matrix4::zeros();
         let mut b = Vector4::zeros();
-        let vr = Vector3::new(v.x, v.y, v.z);
+        let vr = Vector::new(v.x, v.y, v.z);
         for (r, doppler_hz) in &rows {
             let c = &cands[r.idx];
-            let (s, co) = (OMEGA_EARTH_RAD_S * r.travel_s).sin_cos();
-            let vs0 = c.state.velocity_m_s.xyz;
-            let vs = Vector3::new(co * vs0.x + s * vs0.y, -s * vs0.x + co * vs0.y, vs0.z);
-            let ps0 = c.state.position.xyz_m;
-            let rs = Vector3::new(co * ps0.x + s * ps0.y, -s * ps0.x + co * ps0.y, ps0.z);
-            let sagnac_rate = OMEGA_EARTH_RAD_S / SPEED_OF_LIGHT_M_S
-                * (vs.y * rr.x + rs.y * vr.x - vs.x * rr.y - rs.x * vr.y);
+            let modelled =
+                model::predict_range_rate(&c.state, &r.geometry, &fit.position, &vr, v.w);
             let observed = -L1_WAVELENGTH_M * doppler_hz;
-            let modelled = r.los.dot(&(vs - vr)) + v.w
-                - SPEED_OF_LIGHT_M_S * c.state.clock_drift_s_s
-                + sagnac_rate;
-            let h = Vector4::new(-r.los.x, -r.los.y, -r.los.z, 1.0);
-            let w = r.el_rad.sin().powi(2).max(1e-3);
+            let h = Vector4::from(modelled.h_row);
+            let w = r.geometry.elevation_rad.sin().powi(2).max(1e-3);
             n += h * h.transpose() * w;
-            b += h * (w * (observed - modelled));
+            b += h * (w * (observed - modelled.range_rate_m_s));
         }
         let dx = n.try_inverse()? * b;
         v += dx;

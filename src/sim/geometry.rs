@@ -3,7 +3,7 @@
 //!
 //! Inputs: the satellite's [`Ephemeris`], the antenna path (ECEF position and velocity as a
 //! function of true GPS time since the scenario start), the receiver clock (bias and drift as a
-//! function of the same time), the atmosphere switches ([`Atmosphere`]) and a receiver-clock
+//! function of the same time), the atmosphere ([`AtmosphereModel`]) and a receiver-clock
 //! time `t_rx_s` (seconds since the first sample, as counted by the sample clock).
 //! Outputs: [`LosSample`]: geometric range, pseudorange, carrier-phase range, ionosphere and
 //! troposphere delays, clocks, azimuth and elevation; [`SatTrack`]: the same quantities on a
@@ -22,13 +22,15 @@
 //!   (RINEX sign: grows with range; the ionosphere advances the carrier).
 //!
 //! References: IS-GPS-200 20.3.3.4.3.4 (Earth rotation during propagation), 20.3.3.3.3
-//! (satellite clock, relativistic term, TGD), 20.3.3.5.2.5 (Klobuchar); the troposphere is
-//! `pvt::corrections` (Saastamoinen 1972 zenith delays with RTKLIB's standard atmosphere,
-//! 70 % humidity, and the Black-Eisner mapping of RTCA DO-229), shared with the receiver.
+//! (satellite clock, relativistic term, TGD); the delays are the `atmosphere` room's
+//! ([`AtmosphereModel::slant_delays_m`]: Klobuchar, IS-GPS-200 20.3.3.5.2.5; Saastamoinen 1972
+//! zenith delays with RTKLIB's standard atmosphere, 70 % humidity, and the Black-Eisner mapping
+//! of RTCA DO-229), the same functions the receiver's solver corrects with. The light-time
+//! geometry here is deliberately independent of `pvt::model` (it is that model's check).
 
-use crate::frames::{rotate_earth, Ecef, Lla, Position, Vector};
-use crate::navdata::{klobuchar, Ephemeris, IonoParams};
-use crate::pvt::corrections::{self, TropoMapping, TropoModel};
+pub use crate::atmosphere::AtmosphereModel;
+use crate::frames::{rotate_earth, Ecef, Position, Vector};
+use crate::navdata::Ephemeris;
 use crate::time::GpsTime;
 use crate::units::SPEED_OF_LIGHT_M_S;
 use rayon::prelude::*;
@@ -72,15 +74,6 @@ impl ClockModel for LinearClock {
     }
 }
 
-/// Which propagation effects are applied.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Atmosphere {
-    /// Klobuchar coefficients, or `None` for no ionosphere.
-    pub iono: Option<IonoParams>,
-    /// Apply the standard troposphere.
-    pub tropo: bool,
-}
-
 /// The exact geometry of one satellite-antenna pair at one receiver time.
 #[derive(Debug, Clone, Copy)]
 pub struct LosSample {
@@ -109,19 +102,6 @@ pub struct LosSample {
     pub rx_position: Position<Ecef>,
 }
 
-/// Standard-atmosphere Saastamoinen slant delay, m, at the antenna `lla` and elevation
-/// `el_rad`: the PVT's model ([`crate::pvt::corrections::tropo_delay_m`], Black-Eisner
-/// mapping), so the simulator and the receiver share one implementation (and its limits: 0
-/// outside -100 m .. 10 km, as RTKLIB `tropmodel`).
-pub fn tropo_delay_m(lla: &Lla, el_rad: f64) -> f64 {
-    corrections::tropo_delay_m(
-        TropoModel::Saastamoinen,
-        TropoMapping::BlackEisner,
-        lla,
-        el_rad,
-    )
-}
-
 /// One satellite-antenna pair.
 pub struct LineOfSight<'a> {
     pub eph: Ephemeris,
@@ -129,7 +109,7 @@ pub struct LineOfSight<'a> {
     pub t0: GpsTime,
     pub path: &'a dyn AntennaPath,
     pub clock: &'a dyn ClockModel,
-    pub atmosphere: Atmosphere,
+    pub atmosphere: AtmosphereModel,
 }
 
 impl LineOfSight<'_> {
@@ -167,18 +147,9 @@ impl LineOfSight<'_> {
         }
         let (azimuth_rad, elevation_rad) = rx.azimuth_elevation(&sat.0);
         let lla = rx.to_lla();
-        let iono_m = match &self.atmosphere.iono {
-            Some(p) => {
-                SPEED_OF_LIGHT_M_S
-                    * klobuchar::delay_s(p, &lla, azimuth_rad, elevation_rad, t_rx_gps)
-            }
-            None => 0.0,
-        };
-        let tropo_m = if self.atmosphere.tropo {
-            tropo_delay_m(&lla, elevation_rad)
-        } else {
-            0.0
-        };
+        let (iono_m, tropo_m) =
+            self.atmosphere
+                .slant_delays_m(&lla, azimuth_rad, elevation_rad, t_rx_gps);
         // Transmission is earlier by the atmospheric delay as well: one more light-time step.
         let mut range_m = rx.distance_m(&sat.0);
         if iono_m + tropo_m != 0.0 {
@@ -332,9 +303,10 @@ mod tests {
             bias_s: 1e-4,
             drift_s_s: 2e-7,
         };
-        let atmosphere = Atmosphere {
+        let atmosphere = AtmosphereModel {
             iono: Some(crate::sim::constellation::NOMINAL_IONO),
-            tropo: true,
+            tropo: crate::atmosphere::TropoModel::Saastamoinen,
+            tropo_mapping: crate::atmosphere::TropoMapping::BlackEisner,
         };
         for eph in ephs.iter().take(6) {
             let los = LineOfSight {
@@ -384,7 +356,7 @@ mod tests {
             t0,
             path: &path,
             clock: &clock,
-            atmosphere: Atmosphere::default(),
+            atmosphere: AtmosphereModel::NONE,
         };
         let s = los.eval(0.5);
         // Reception at true time t0 + 0.5 - bias; transmit time closes the light-time equation.
@@ -397,27 +369,5 @@ mod tests {
         assert!((rx.distance_m(&sagnac) - s.range_m).abs() < 1e-6);
         let expected = s.range_m + SPEED_OF_LIGHT_M_S * (3e-4 - eph.clock(s.t_tx).0);
         assert!((s.pseudorange_m - expected).abs() < 1e-6);
-    }
-
-    /// The simulator's slant delay is the receiver's model at the antenna.
-    #[test]
-    fn tropo_is_the_receivers_model() {
-        let lla = Lla::from_deg(40.0, 10.0, 0.0);
-        let zenith = tropo_delay_m(&lla, std::f64::consts::FRAC_PI_2);
-        let (zhd, zwd) = corrections::saastamoinen_zenith_m(lla.lat_rad, 0.0);
-        assert!((zenith - 1.001 / 1.002_001f64.sqrt() * (zhd + zwd)).abs() < 1e-12);
-        // About 2.4 m at zenith for a sea-level site (Misra & Enge, 2nd ed., sec. 5.3.3).
-        assert!((2.3..2.6).contains(&zenith), "{zenith}");
-        let el = 10f64.to_radians();
-        assert!(tropo_delay_m(&lla, el) > 5.0 * zenith);
-        assert_eq!(
-            tropo_delay_m(&lla, el),
-            corrections::tropo_delay_m(
-                TropoModel::Saastamoinen,
-                TropoMapping::BlackEisner,
-                &lla,
-                el
-            )
-        );
     }
 }

@@ -21,6 +21,7 @@
 //! References: see `geometry` (signal model), `synth` (kernel, noise, C/N0), IS-GPS-200
 //! 20.3.2 (data bit timing: bit edges on code epochs, subframes on 6 s of GPS time).
 
+use crate::atmosphere::{TropoMapping, TropoModel};
 use crate::frames::{Ecef, Position, Vector};
 use crate::io::rinex::nav::{write_nav, NavFile};
 use crate::navdata::{Ephemeris, IonoParams, UtcParams};
@@ -28,7 +29,7 @@ use crate::signal::{ca_code, Prn, L1_WAVELENGTH_M};
 use crate::sim::clock::ReceiverClock;
 use crate::sim::constellation::{ephemerides_at, nominal_ephemerides, NOMINAL_IONO};
 use crate::sim::geometry::{
-    AntennaPath, Atmosphere, ClockModel, LineOfSight, LosSample, SatTrack, GRID_STEP_S,
+    AntennaPath, AtmosphereModel, ClockModel, LineOfSight, LosSample, SatTrack, GRID_STEP_S,
 };
 use crate::sim::navbits;
 use crate::sim::scenario::{CodeFault, ConstellationSource, NavDataMode, Scenario, ScenarioError};
@@ -338,7 +339,7 @@ impl Simulation {
                     t0: start,
                     path: &path0,
                     clock: &clock0,
-                    atmosphere: Atmosphere::default(),
+                    atmosphere: AtmosphereModel::NONE,
                 };
                 let el0 = los.eval(0.0).elevation_rad;
                 let up = (0..n_checks).any(|k| {
@@ -470,10 +471,18 @@ impl Simulation {
         })
     }
 
-    fn atmosphere(&self) -> Atmosphere {
-        Atmosphere {
+    /// The delays applied: Klobuchar with the broadcast coefficients, the standard-atmosphere
+    /// Saastamoinen troposphere with Black-Eisner mapping (the solver's default corrections).
+    fn atmosphere(&self) -> AtmosphereModel {
+        let tropo = if self.scenario.atmosphere.tropo {
+            TropoModel::Saastamoinen
+        } else {
+            TropoModel::Off
+        };
+        AtmosphereModel {
             iono: self.scenario.atmosphere.iono.then_some(self.iono),
-            tropo: self.scenario.atmosphere.tropo,
+            tropo,
+            tropo_mapping: TropoMapping::BlackEisner,
         }
     }
 

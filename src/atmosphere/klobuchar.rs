@@ -10,8 +10,8 @@
 //! J. A. Klobuchar, "Ionospheric Time-Delay Algorithm for Single-Frequency GPS Users",
 //! IEEE Trans. AES-23(3), 1987.
 
+use crate::atmosphere::IonoParams;
 use crate::frames::Lla;
-use crate::navdata::IonoParams;
 use crate::time::GpsTime;
 use std::f64::consts::PI;
 
