@@ -9,7 +9,10 @@
 //! Memory: the file is read with positioned reads (`pread`) of at most [`READ_CHUNK_BYTES`]
 //! into one reused buffer, so the resident memory of a run does not grow with the file length
 //! (a memory map counted every page read towards the resident set: 320 MB for a 40 s, 4 MHz
-//! ci8 file).
+//! ci8 file). [`SampleSource::from_memory`] reads the same bytes from memory instead of a file
+//! (the simulator's in-memory path for sweeps): the caller holds the whole recording (ci8:
+//! 2 bytes a sample, 8 MB/s at 4 MHz), and the chunks are copied from it and decoded by the
+//! same code, so the samples are bit-identical to those of the file.
 //!
 //! Precedence: command-line values first, then metadata; when both are given and disagree the
 //! open fails with [`IoError::Conflict`] naming both values (never a guess).
@@ -31,7 +34,7 @@ use num_complex::Complex32;
 use std::fs::File;
 use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, PoisonError};
+use std::sync::{Arc, Mutex, PoisonError};
 
 /// Lowest sample rate accepted for complex samples, Hz (C/A main lobe is 2.046 MHz wide; a
 /// complex rate of 1 MHz keeps its central half).
@@ -102,11 +105,57 @@ impl SourceConfig {
     }
 }
 
-/// A sample file, read in chunks and decoded at the door to complex baseband.
+/// Where the bytes come from.
+enum Backing {
+    File(File),
+    /// The whole recording, as a file would hold it.
+    Memory(Arc<[u8]>),
+}
+
+impl std::fmt::Debug for Backing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Backing::File(file) => f.debug_tuple("File").field(file).finish(),
+            Backing::Memory(b) => write!(f, "Memory({} bytes)", b.len()),
+        }
+    }
+}
+
+/// What opening found about the data layout, before the rate and window are resolved.
+struct Layout {
+    format: SampleFormat,
+    raw_format: SampleFormat,
+    two_bit: TwoBitOptions,
+    /// Byte offset of the first sample, and the bytes of sample data from there.
+    data_offset: u64,
+    data_len: u64,
+    /// Length of the whole file (or memory buffer), bytes.
+    file_len: u64,
+    /// The sample rate a WAV header states, Hz.
+    header_fs: Option<f64>,
+}
+
+impl Layout {
+    /// Raw samples of `format` from byte 0 to the end of `len` bytes.
+    fn raw(format: SampleFormat, two_bit: TwoBitOptions, len: u64) -> Layout {
+        Layout {
+            format,
+            raw_format: format,
+            two_bit,
+            data_offset: 0,
+            data_len: len,
+            file_len: len,
+            header_fs: None,
+        }
+    }
+}
+
+/// A sample file (or a recording in memory), read in chunks and decoded at the door to complex
+/// baseband.
 #[derive(Debug)]
 pub struct SampleSource {
     path: PathBuf,
-    file: File,
+    data: Backing,
     /// Byte offset of the first sample in the file (WAV header length; 0 for raw files).
     data_offset: u64,
     /// Bytes of sample data from `data_offset`.
@@ -218,13 +267,66 @@ impl SampleSource {
 
         // Layout and header rate (WAV), else the raw file.
         let file_len = file.metadata().map_err(open_err(&path))?.len();
-        let (raw_format, data_offset, data_len, header_fs) = if format == SampleFormat::Wav {
+        let layout = if format == SampleFormat::Wav {
             let w = wav_layout(&path)?;
-            (w.format, w.data_offset, w.data_len, Some(w.fs_hz))
+            Layout {
+                raw_format: w.format,
+                data_offset: w.data_offset,
+                data_len: w.data_len,
+                header_fs: Some(w.fs_hz),
+                ..Layout::raw(format, two_bit, file_len)
+            }
         } else {
-            (format, 0, file_len, None)
+            Layout::raw(format, two_bit, file_len)
         };
+        Self::assemble(cfg, path, Backing::File(file), sidecar, meta, layout)
+    }
 
+    /// A source over a recording held in memory: `bytes` as the file would hold them (e.g. the
+    /// simulator's [`crate::sim::run::simulate_in_memory`]). `cfg.path` only names the data in
+    /// messages; the format and sample rate must be given (there is no sidecar), and raw
+    /// formats only (a WAV header is a file's). The window, IF, Q negation and 2-bit options
+    /// apply as for a file, and the samples handed out are bit-identical to the file's.
+    pub fn from_memory(cfg: &SourceConfig, bytes: Arc<[u8]>) -> Result<SampleSource, IoError> {
+        let path = cfg.path.clone();
+        let format = cfg
+            .format
+            .ok_or_else(|| IoError::NoFormat { path: path.clone() })?;
+        if format == SampleFormat::Wav {
+            return Err(IoError::Wav {
+                path,
+                reason: "in-memory samples hold a raw format (ci8, ci16, ...); a WAV recording \
+                         must be read from its file"
+                    .to_string(),
+            });
+        }
+        let layout = Layout::raw(format, cfg.two_bit.unwrap_or_default(), bytes.len() as u64);
+        let meta = SigmfMeta::default();
+        Self::assemble(cfg, path, Backing::Memory(bytes), None, meta, layout)
+    }
+
+    /// Resolve the rate, IF and window of an opened layout (shared by files and memory).
+    fn assemble(
+        cfg: &SourceConfig,
+        path: PathBuf,
+        data: Backing,
+        sidecar: Option<PathBuf>,
+        meta: SigmfMeta,
+        layout: Layout,
+    ) -> Result<SampleSource, IoError> {
+        let Layout {
+            format,
+            raw_format,
+            two_bit,
+            data_offset,
+            data_len,
+            file_len,
+            header_fs,
+        } = layout;
+        let meta_name = sidecar
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
         // Sample rate: flag, then sidecar, then header; any two given must agree.
         let mut fs: Option<(f64, String)> = cfg.fs_hz.map(|v| (v, "--fs".to_string()));
         for (value, origin, meta_path) in [
@@ -359,7 +461,7 @@ impl SampleSource {
 
         Ok(SampleSource {
             path,
-            file,
+            data,
             data_offset,
             data_len,
             scratch: Mutex::new(Vec::new()),
@@ -510,12 +612,33 @@ impl SampleSource {
     /// Fill `buf` from byte `offset` of the file; a file that became shorter than it was when
     /// opened is an error.
     fn read_exact_at(&self, buf: &mut [u8], offset: u64) -> Result<(), IoError> {
+        let file = match &self.data {
+            Backing::File(file) => file,
+            Backing::Memory(bytes) => {
+                let start = usize::try_from(offset).unwrap_or(usize::MAX);
+                let Some(src) = start
+                    .checked_add(buf.len())
+                    .and_then(|end| bytes.get(start..end))
+                else {
+                    return Err(IoError::Open {
+                        path: self.path.clone(),
+                        source: std::io::Error::new(
+                            std::io::ErrorKind::UnexpectedEof,
+                            format!(
+                                "the samples in memory end at byte {}, before byte {}",
+                                bytes.len(),
+                                offset + buf.len() as u64
+                            ),
+                        ),
+                    });
+                };
+                buf.copy_from_slice(src);
+                return Ok(());
+            }
+        };
         let mut filled = 0;
         while filled < buf.len() {
-            match self
-                .file
-                .read_at(&mut buf[filled..], offset + filled as u64)
-            {
+            match file.read_at(&mut buf[filled..], offset + filled as u64) {
                 Ok(0) => {
                     return Err(IoError::Open {
                         path: self.path.clone(),

@@ -4,7 +4,8 @@
 //! int8 file holds `round(x)` clamped to -128..=127, halves to even; cu8 holds
 //! `round(x + 127.5)` clamped to 0..=255, halves up; 2-bit files hold the nearest of
 //! {-3, -1, +1, +3}; float files hold `x`).
-//! Outputs: the data file and `FILE.sigmf-meta` (written by [`SampleWriter::finish`]).
+//! Outputs: the data file and `FILE.sigmf-meta` (written by [`SampleWriter::finish`]), or the
+//! same bytes in memory ([`SampleWriter::in_memory`], [`SampleWriter::finish_in_memory`]).
 //! Units: Hz for the sample rate and centre frequency.
 //! References: SigMF v1.0.0; RIFF WAVE (hound) for `.wav`, written as int16.
 
@@ -29,6 +30,8 @@ pub struct WrittenFile {
 
 enum Sink {
     Raw(BufWriter<File>),
+    /// The bytes a raw file would hold, kept in memory.
+    Memory(Vec<u8>),
     /// Created on the first write, when the channel count (real or complex) is known.
     Wav(Option<hound::WavWriter<BufWriter<File>>>, Option<File>),
 }
@@ -155,6 +158,46 @@ impl SampleWriter {
         })
     }
 
+    /// A writer that keeps the bytes a raw file of `format` would hold in memory (for the
+    /// simulator's in-memory path): every raw format, not WAV. `label` names it in messages.
+    pub fn in_memory(
+        label: impl AsRef<Path>,
+        format: SampleFormat,
+        two_bit: TwoBitOptions,
+        fs_hz: f64,
+        capacity_bytes: usize,
+    ) -> Result<SampleWriter, IoError> {
+        let path = label.as_ref().to_path_buf();
+        if format == SampleFormat::Wav {
+            return Err(IoError::Wav {
+                path,
+                reason: "in-memory samples hold a raw format (ci8, ci16, ...), not WAV".into(),
+            });
+        }
+        Ok(SampleWriter {
+            path,
+            format,
+            two_bit,
+            fs_hz,
+            center_freq_hz: None,
+            sink: Sink::Memory(Vec::with_capacity(capacity_bytes)),
+            buf: Vec::with_capacity(1 << 16),
+            pending: (0, 0),
+            samples: 0,
+            wav_complex: None,
+        })
+    }
+
+    /// Finish an [`Self::in_memory`] writer (padding a partial 2-bit byte as [`Self::finish`]
+    /// does): the bytes and the sample count.
+    pub fn finish_in_memory(mut self) -> Result<(Vec<u8>, u64), IoError> {
+        self.pad_2bit()?;
+        match std::mem::replace(&mut self.sink, Sink::Wav(None, None)) {
+            Sink::Memory(bytes) => Ok((bytes, self.samples)),
+            _ => Err(self.write_err("not an in-memory writer (use finish)")),
+        }
+    }
+
     /// The file being written.
     pub fn path(&self) -> &Path {
         &self.path
@@ -234,14 +277,29 @@ impl SampleWriter {
         Ok(())
     }
 
-    fn flush_buf(&mut self) -> Result<(), IoError> {
-        if let Sink::Raw(w) = &mut self.sink {
-            if let Err(e) = w.write_all(&self.buf) {
-                return Err(IoError::Write {
-                    path: self.path.clone(),
-                    reason: e.to_string(),
-                });
+    /// Complete a partial 2-bit byte with +1 codes.
+    fn pad_2bit(&mut self) -> Result<(), IoError> {
+        if self.pending.1 > 0 {
+            while self.pending.1 != 0 {
+                self.push_2bit(1.0);
             }
+            self.flush_buf()?;
+        }
+        Ok(())
+    }
+
+    fn flush_buf(&mut self) -> Result<(), IoError> {
+        match &mut self.sink {
+            Sink::Raw(w) => {
+                if let Err(e) = w.write_all(&self.buf) {
+                    return Err(IoError::Write {
+                        path: self.path.clone(),
+                        reason: e.to_string(),
+                    });
+                }
+            }
+            Sink::Memory(v) => v.extend_from_slice(&self.buf),
+            Sink::Wav(..) => {}
         }
         self.buf.clear();
         Ok(())
@@ -350,16 +408,14 @@ impl SampleWriter {
     /// Flush the data (padding a partial 2-bit byte with +1 codes), close the file and write
     /// its SigMF sidecar (with the exact sample count, so padding is not read back).
     pub fn finish(mut self) -> Result<WrittenFile, IoError> {
-        if self.pending.1 > 0 {
-            while self.pending.1 != 0 {
-                self.push_2bit(1.0);
-            }
-            self.flush_buf()?;
-        }
+        self.pad_2bit()?;
         let sink = std::mem::replace(&mut self.sink, Sink::Wav(None, None));
         match sink {
             Sink::Raw(mut w) => {
                 w.flush().map_err(|e| self.write_err(e))?;
+            }
+            Sink::Memory(_) => {
+                return Err(self.write_err("an in-memory writer (use finish_in_memory)"));
             }
             Sink::Wav(Some(w), _) => w.finalize().map_err(|e| self.write_err(e))?,
             Sink::Wav(None, file) => {

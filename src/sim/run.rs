@@ -24,6 +24,7 @@
 use crate::atmosphere::{TropoMapping, TropoModel};
 use crate::frames::{Ecef, Position, Vector};
 use crate::io::rinex::nav::{write_nav, NavFile};
+use crate::io::{IoError, SampleFormat, SampleSource, SampleWriter, SourceConfig, TwoBitOptions};
 use crate::navdata::{Ephemeris, IonoParams, UtcParams};
 use crate::signal::{ca_code, Prn, L1_WAVELENGTH_M};
 use crate::sim::clock::ReceiverClock;
@@ -44,6 +45,7 @@ use crate::units::SPEED_OF_LIGHT_M_S;
 use nalgebra::Vector3;
 use num_complex::Complex32;
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// Name of the navigation file `simulate_to_dir` writes beside the IF files.
 pub const NAV_FILE: &str = "nav.rnx";
@@ -942,17 +944,114 @@ fn bandpass_taps(b_hz: f64, if_hz: f64, fs: f64, real: bool) -> Vec<Complex32> {
 pub fn simulate_to_memory(scenario: &Scenario) -> Result<(Vec<Complex32>, Truth), SimError> {
     let sim = Simulation::new(scenario)?;
     let mut samples = Vec::with_capacity(sim.total_samples() as usize);
-    let ant = sim.run_antenna(0, 0, &mut samples, &mut |_| {})?;
-    let truth = Truth {
-        start: Some(sim.start),
-        sample_rate_hz: scenario.output.sample_rate_hz,
-        receivers: vec![(sim.receivers[0].name.clone(), sim.receiver_truth(0))],
-        antennas: vec![ant],
-    };
+    let truth = first_antenna(&sim, &mut samples)?;
     Ok((samples, truth))
 }
 
-/// Writes one antenna's samples with `io::SampleWriter`.
+/// Run the first antenna of the first receiver into `sink`; the truth of that receiver and
+/// antenna.
+fn first_antenna(sim: &Simulation, sink: &mut dyn SampleSink) -> Result<Truth, SimError> {
+    let ant = sim.run_antenna(0, 0, sink, &mut |_| {})?;
+    Ok(Truth {
+        start: Some(sim.start),
+        sample_rate_hz: sim.scenario.output.sample_rate_hz,
+        receivers: vec![(sim.receivers[0].name.clone(), sim.receiver_truth(0))],
+        antennas: vec![ant],
+    })
+}
+
+/// Most bytes [`simulate_in_memory`] holds: 1 GiB (134 s of ci8 at 4 MHz, which takes 8 MB/s);
+/// a longer recording is an error, to be simulated into files instead.
+pub const MAX_IN_MEMORY_BYTES: u64 = 1 << 30;
+
+/// One antenna's IF recording in memory: the bytes [`simulate_to_dir`] writes into its IF file
+/// (without the sidecar), with what a reader needs to know.
+#[derive(Debug, Clone)]
+pub struct MemorySamples {
+    /// The encoded samples (ci8: 2 bytes a sample).
+    pub bytes: Arc<[u8]>,
+    pub format: SampleFormat,
+    pub sample_rate_hz: f64,
+    /// The IF of a zero-Doppler L1 signal, Hz.
+    pub if_hz: f64,
+    /// Samples held (complex samples count once).
+    pub samples: u64,
+}
+
+impl MemorySamples {
+    /// How a file of these samples would be opened (format, rate and IF given, as the sidecar
+    /// does); `label` names the samples in messages.
+    pub fn source_config(&self, label: &str) -> SourceConfig {
+        let mut cfg = SourceConfig::new(label)
+            .with_format(self.format)
+            .with_fs_hz(self.sample_rate_hz);
+        if self.if_hz != 0.0 {
+            cfg = cfg.with_if_hz(self.if_hz);
+        }
+        cfg
+    }
+
+    /// A [`SampleSource`] over these samples (the file's decode path: bit-identical samples).
+    pub fn open(&self, label: &str) -> Result<SampleSource, IoError> {
+        SampleSource::from_memory(&self.source_config(label), Arc::clone(&self.bytes))
+    }
+}
+
+/// Simulate the first antenna of the first receiver into memory, encoded exactly as
+/// [`simulate_to_dir`] encodes its IF file, and its truth: the in-memory path for sweeps (no IF
+/// file written; open the result with [`MemorySamples::open`]). Memory: the whole recording,
+/// duration x rate x bytes per sample (ci8 at 4 MHz: 8 MB/s), at most [`MAX_IN_MEMORY_BYTES`],
+/// plus the synthesis's two 50 ms chunk buffers.
+pub fn simulate_in_memory(scenario: &Scenario) -> Result<(MemorySamples, Truth), SimError> {
+    let sim = Simulation::new(scenario)?;
+    let out = &scenario.output;
+    let (unit_bytes, unit_samples) = out.format.unit();
+    let total = sim.total_samples();
+    let bytes = total.div_ceil(unit_samples as u64) * unit_bytes as u64;
+    if bytes > MAX_IN_MEMORY_BYTES {
+        return Err(SimError::Output(format!(
+            "scenario {}: {total} samples of {} take {bytes} bytes, more than the {MAX_IN_MEMORY_BYTES} \
+             bytes the in-memory path holds (shorten duration_s or simulate into files)",
+            scenario.name.as_deref().unwrap_or("(unnamed)"),
+            out.format.name()
+        )));
+    }
+    let label = format!(
+        "{}.{} (in memory)",
+        sim.receivers[0].name,
+        out.format.name()
+    );
+    let writer = SampleWriter::in_memory(
+        &label,
+        out.format,
+        TwoBitOptions::default(),
+        out.sample_rate_hz,
+        bytes as usize,
+    )
+    .map_err(|e| SimError::Output(e.to_string()))?;
+    let mut sink = FileSink {
+        writer,
+        real: !out.format.is_complex(),
+        scratch: Vec::new(),
+    };
+    let truth = first_antenna(&sim, &mut sink)?;
+    let (bytes, samples) = sink
+        .writer
+        .finish_in_memory()
+        .map_err(|e| SimError::Output(e.to_string()))?;
+    Ok((
+        MemorySamples {
+            bytes: bytes.into(),
+            format: out.format,
+            sample_rate_hz: out.sample_rate_hz,
+            if_hz: out.if_hz,
+            samples,
+        },
+        truth,
+    ))
+}
+
+/// Writes one antenna's samples with `io::SampleWriter` (into a file, or into memory).
 struct FileSink {
     writer: crate::io::SampleWriter,
     real: bool,
