@@ -6,3 +6,15 @@
 //! Units: SI (s, m, m/s, rad).
 //! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
 //! Systems*, 2nd ed. (2013), ch. 14 (INS/GNSS integration) and ch. 16 (deep integration).
+//!
+//! Built so far: the error-state GNSS/INS EKF in ECEF ([`ekf`]) with its loose and tight
+//! measurement updates ([`coupling`]).
+
+pub mod coupling;
+pub mod ekf;
+
+pub use coupling::{LooseFix, SatMeasurement, UpdateSummary};
+pub use ekf::{
+    nav_error, nav_nees, Ekf, EkfConfig, EkfError, EkfInit, EkfSnapshot, GateCounts,
+    InitialUncertainty, OscillatorConfig,
+};
