@@ -101,7 +101,11 @@ struct PredictedRange {
 ///
 /// This is the one place of the filters' range model; it is to be replaced by the shared
 /// measurement model of `src/pvt/model.rs`.
-fn predicted_range(sat: &SatState, rx_m: &Vector3<f64>, rx_vel_m_s: &Vector3<f64>) -> PredictedRange {
+fn predicted_range(
+    sat: &SatState,
+    rx_m: &Vector3<f64>,
+    rx_vel_m_s: &Vector3<f64>,
+) -> PredictedRange {
     let mut travel_s = (sat.position.xyz_m - rx_m).norm() / SPEED_OF_LIGHT_M_S;
     for _ in 0..2 {
         let rotated = rotate_earth(&sat.position, travel_s);
@@ -139,7 +143,10 @@ fn check_sigma(field: &'static str, x: f64) -> Result<(), EkfError> {
     if x.is_finite() && x > 0.0 {
         Ok(())
     } else {
-        Err(invalid(field, format!("expected a finite sigma > 0, got {x}")))
+        Err(invalid(
+            field,
+            format!("expected a finite sigma > 0, got {x}"),
+        ))
     }
 }
 
@@ -150,7 +157,10 @@ impl Ekf {
         if !fix.position.xyz_m.iter().all(|x| x.is_finite()) {
             return Err(invalid(
                 "fix.position",
-                format!("expected finite ECEF coordinates, got {:?}", fix.position.to_array()),
+                format!(
+                    "expected finite ECEF coordinates, got {:?}",
+                    fix.position.to_array()
+                ),
             ));
         }
         check_cov("fix.position_cov_m2", &fix.position_cov_m2)?;
@@ -233,8 +243,7 @@ impl Ekf {
             h.fixed_view_mut::<1, 3>(0, ATT).copy_from(&(-u * skew_cl));
             h[(0, CLOCK_BIAS)] = 1.0;
             let y0 = SVector::<f64, 1>::new(
-                m.pseudorange_m
-                    - (pred.range_m - SPEED_OF_LIGHT_M_S * m.sat.clock_bias_s),
+                m.pseudorange_m - (pred.range_m - SPEED_OF_LIGHT_M_S * m.sat.clock_bias_s),
             );
             let r = SMatrix::<f64, 1, 1>::new(m.pseudorange_sigma_m.powi(2));
             summary.count(self.gated_update(&h, &y0, &r, gate));

@@ -467,7 +467,8 @@ impl Ekf {
         f.fixed_view_mut::<3, 3>(POS, VEL)
             .copy_from(&Matrix3::identity());
         f.fixed_view_mut::<3, 3>(VEL, POS).copy_from(&gradient);
-        f.fixed_view_mut::<3, 3>(VEL, VEL).copy_from(&(-2.0 * omega));
+        f.fixed_view_mut::<3, 3>(VEL, VEL)
+            .copy_from(&(-2.0 * omega));
         f.fixed_view_mut::<3, 3>(VEL, ATT).copy_from(&(-skew(&f_e)));
         f.fixed_view_mut::<3, 3>(VEL, ACCEL_BIAS).copy_from(&(-c));
         f.fixed_view_mut::<3, 3>(ATT, ATT).copy_from(&(-omega));
@@ -605,8 +606,7 @@ impl Ekf {
         let nav = self.ins.state();
         let l = Vector3::from(self.cfg.lever_arm_body_m);
         let c = nav.attitude;
-        let w_eb = self.last_rate_rad_s
-            - c.inverse() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
+        let w_eb = self.last_rate_rad_s - c.inverse() * Vector3::new(0.0, 0.0, OMEGA_EARTH_RAD_S);
         let cl = c * l;
         let cwl = c * w_eb.cross(&l);
         (nav.position.xyz_m + cl, nav.velocity_m_s.xyz + cwl, cl, cwl)
@@ -617,7 +617,11 @@ impl Ekf {
     /// square with 9 degrees of freedom for a consistent filter. `None` if the 9x9 covariance
     /// block is not positive definite.
     pub fn nees(&self, truth: &NavState) -> Option<f64> {
-        nav_nees(self.ins.state(), &self.p.fixed_view::<9, 9>(POS, POS).into_owned(), truth)
+        nav_nees(
+            self.ins.state(),
+            &self.p.fixed_view::<9, 9>(POS, POS).into_owned(),
+            truth,
+        )
     }
 }
 
@@ -636,11 +640,7 @@ pub fn nav_error(estimate: &NavState, truth: &NavState) -> SVector<f64, 9> {
 
 /// NEES of the navigation error of `estimate` against `truth` under the 9x9 covariance
 /// `p9` (position, velocity, attitude); `None` if `p9` is not positive definite.
-pub fn nav_nees(
-    estimate: &NavState,
-    p9: &SMatrix<f64, 9, 9>,
-    truth: &NavState,
-) -> Option<f64> {
+pub fn nav_nees(estimate: &NavState, p9: &SMatrix<f64, 9, 9>, truth: &NavState) -> Option<f64> {
     let e = nav_error(estimate, truth);
     let chol = p9.cholesky()?;
     let w = chol.solve(&e);
