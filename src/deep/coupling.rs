@@ -24,7 +24,7 @@
 //!
 //! where `u` is the unit line of sight from the antenna to the satellite, `range^`, `rate^`
 //! the predicted geometric range and range rate (Sagnac-corrected, computed in one place,
-//! [`predicted_range`]), `b`, `d` the receiver clock bias and drift. Each block is gated on its
+//! [`predicted_range`], the shared measurement model), `b`, `d` the receiver clock bias and drift. Each block is gated on its
 //! normalised innovation squared: a fix on chi-square(3), each pseudorange and range rate on
 //! chi-square(1), at [`crate::deep::ekf::EkfConfig::gate_p_false_alarm`].
 //!
@@ -35,8 +35,9 @@
 use crate::deep::ekf::{
     skew, Ekf, EkfError, Gate, ATT, CLOCK_BIAS, CLOCK_DRIFT, N_STATES, POS, VEL,
 };
-use crate::frames::{rotate_earth, Ecef, Position, Vector};
+use crate::frames::{Ecef, Position, Vector};
 use crate::navdata::SatState;
+use crate::pvt::model;
 use crate::units::SPEED_OF_LIGHT_M_S;
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
@@ -94,32 +95,23 @@ struct PredictedRange {
 }
 
 /// The predicted geometric range and range rate from the antenna (position `rx_m`, velocity
-/// `rx_vel_m_s`, ECEF at the receive time) to the satellite at its transmit time, with the
-/// Sagnac correction: the satellite's position and velocity are rotated by the Earth's
-/// rotation during the travel time, solved by two fixed-point iterations (the rotation moves
-/// the satellite by about 130 m, and each iteration shrinks the error by ~1e-5).
-///
-/// This is the one place of the filters' range model; it is to be replaced by the shared
-/// measurement model of `src/pvt/model.rs`.
+/// `rx_vel_m_s`, ECEF at the receive time) to the satellite at its transmit time, by the one
+/// measurement model ([`crate::pvt::model`]: light time and the Sagnac rotation of the
+/// satellite's position and velocity); the range rate without the clock terms.
 fn predicted_range(
     sat: &SatState,
     rx_m: &Vector3<f64>,
     rx_vel_m_s: &Vector3<f64>,
 ) -> PredictedRange {
-    let mut travel_s = (sat.position.xyz_m - rx_m).norm() / SPEED_OF_LIGHT_M_S;
-    for _ in 0..2 {
-        let rotated = rotate_earth(&sat.position, travel_s);
-        travel_s = (rotated.xyz_m - rx_m).norm() / SPEED_OF_LIGHT_M_S;
-    }
-    let sat_pos = rotate_earth(&sat.position, travel_s).xyz_m;
-    let sat_vel = rotate_earth(&Position::from_vec(sat.velocity_m_s.xyz), travel_s).xyz_m;
-    let d = sat_pos - rx_m;
-    let range_m = d.norm();
-    let los = d / range_m;
+    let rx = model::ReceiverPoint::new(Position::from_vec(*rx_m));
+    let g = model::sat_geometry(sat, &rx);
+    let rate =
+        model::predict_range_rate(sat, &g, &rx.position, &Vector::from_vec(*rx_vel_m_s), 0.0);
     PredictedRange {
-        range_m,
-        range_rate_m_s: los.dot(&(sat_vel - rx_vel_m_s)),
-        los,
+        range_m: g.range_m,
+        // The model's rate includes -c (satellite clock drift); the caller applies the clocks.
+        range_rate_m_s: rate.range_rate_m_s + SPEED_OF_LIGHT_M_S * sat.clock_drift_s_s,
+        los: g.los,
     }
 }
 
@@ -268,6 +260,7 @@ impl Ekf {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::frames::rotate_earth;
 
     /// The Sagnac rotation: a satellite straight above the equator at 0 deg longitude is seen
     /// shifted west (negative y) by about omega * tau * r_sat; the range matches the light-time equation.

@@ -20,8 +20,9 @@
 //! (tagged at `S`: with the replica following the filter, signal minus replica moves only by
 //! the residual rate over at most one block); the frequency discriminator gives the measured
 //! pseudorange rate `-lambda_L1 (f_nco + mean(fll))`. Both are compared with the filter's
-//! prediction from the satellite state at `t_tx`: geometric range with the Sagnac rotation,
-//! receiver clock, satellite clock, ionosphere (broadcast Klobuchar) and troposphere.
+//! prediction by the one measurement model ([`crate::pvt::model`], as WLS uses it) from the
+//! satellite state at `t_tx`: geometric range with the Sagnac rotation, receiver clock,
+//! satellite clock, ionosphere (broadcast Klobuchar) and troposphere.
 //!
 //! # Commands
 //! After the update, each steered channel gets the predicted Doppler `f = -rho_rate / lambda`
@@ -36,11 +37,12 @@
 //! prediction; after [`VectorTracking::max_coast_s`] it is handed back to its own loops.
 
 use super::slot::Slot;
+use crate::atmosphere::AtmosphereModel;
 use crate::deep::vector::{Innovation, VectorConfig, VectorError, VectorFilter};
-use crate::frames::{Ecef, Position, Vector};
-use crate::navdata::{EphemerisStore, IonoParams, OrbitSource};
+use crate::frames::{Ecef, Vector};
+use crate::navdata::{EphemerisStore, IonoParams};
 use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
-use crate::pvt::{corrections, PvtConfig, PvtSolution};
+use crate::pvt::{model, PvtConfig, PvtSolution};
 use crate::signal::{CA_CHIP_RATE_HZ, L1_HZ};
 use crate::time::GpsTime;
 use crate::tracking::{ChannelState, Steering, VectorCommand};
@@ -159,8 +161,11 @@ impl VectorTracking {
         let ctx = Ctx {
             t_rx,
             store,
-            iono,
-            pvt,
+            atmosphere: AtmosphereModel {
+                iono: if pvt.iono { iono.copied() } else { None },
+                tropo: pvt.tropo,
+                tropo_mapping: pvt.tropo_mapping,
+            },
         };
         // Measurement updates (steered channels with a signal this block).
         for (k, slot) in slots.iter().enumerate() {
@@ -193,7 +198,7 @@ impl VectorTracking {
             let Some(tx) = transmit_time(obs, k, slot, t_rx) else {
                 continue;
             };
-            let Some(p) = predict(filter, slot.prn(), tx.t_sv, &ctx) else {
+            let Some(p) = predict(filter, slot.prn(), &tx, &ctx) else {
                 continue;
             };
             let doppler_hz = -p.rate_m_s / L1_WAVELENGTH_M;
@@ -241,15 +246,12 @@ impl VectorTracking {
 struct Ctx<'a> {
     t_rx: GpsTime,
     store: &'a EphemerisStore,
-    iono: Option<&'a IonoParams>,
-    pvt: &'a PvtConfig,
+    atmosphere: AtmosphereModel,
 }
 
-/// A replica's transmit time at the block's end.
+/// A replica's pseudorange at the block's end.
 struct TransmitTime {
-    /// SV time of transmission.
-    t_sv: GpsTime,
-    /// The replica's pseudorange `c (t_rx - t_sv)`, m.
+    /// `c (t_rx - t_sv)`, with `t_sv` the replica's transmit time by the satellite clock, m.
     pseudorange_m: f64,
 }
 
@@ -265,57 +267,35 @@ fn transmit_time(
     let snap = ChannelSnapshot::of(&slot.channel);
     let tow = obs.transmit_tow_s(k, &snap)?;
     let dt = GpsTime::tow_difference(t_rx.tow_s(), tow);
-    (0.0..0.2).contains(&dt).then(|| TransmitTime {
-        t_sv: t_rx.add_seconds(-dt),
+    (0.0..0.2).contains(&dt).then_some(TransmitTime {
         pseudorange_m: SPEED_OF_LIGHT_M_S * dt,
     })
 }
 
-/// The filter's predicted pseudorange, rate and line of sight of `prn` transmitting at SV
-/// time `t_sv`.
+/// The filter's predicted pseudorange, rate and line of sight of `prn` for a replica whose
+/// pseudorange at the block's end is `tx` (the measurement model of [`crate::pvt::model`]: the
+/// satellite state at the replica's transmit time, Sagnac, clocks and atmosphere).
 fn predict(
     f: &VectorFilter,
     prn: crate::signal::Prn,
-    t_sv: GpsTime,
+    tx: &TransmitTime,
     ctx: &Ctx,
 ) -> Option<Prediction> {
-    let first = ctx.store.sat_state(prn, t_sv)?;
-    let sat = ctx
-        .store
-        .sat_state(prn, t_sv.add_seconds(-first.clock_bias_s))?;
-    let rx: Position<Ecef> = f.position();
-    let mut travel = (sat.position - rx).norm() / SPEED_OF_LIGHT_M_S;
-    let mut s = corrections::sagnac_rotate(&sat.position, travel);
-    travel = (s - rx).norm() / SPEED_OF_LIGHT_M_S;
-    s = corrections::sagnac_rotate(&sat.position, travel);
-    let d = s - rx;
-    let range = d.norm();
-    let los = Vector::from_vec(d.xyz / range);
-    let lla = rx.to_lla();
-    let (az, el) = rx.azimuth_elevation(&s);
-    let (iono_m, tropo_m) = if lla.height_m.abs() < 1e5 && el > 0.0 {
-        (
-            if ctx.pvt.iono {
-                corrections::iono_delay_m(ctx.iono, &lla, az, el, ctx.t_rx)
-            } else {
-                0.0
-            },
-            corrections::tropo_delay_m(ctx.pvt.tropo, ctx.pvt.tropo_mapping, &lla, el),
-        )
-    } else {
-        (0.0, 0.0)
-    };
-    let (sn, cs) = (crate::frames::OMEGA_EARTH_RAD_S * travel).sin_cos();
-    let v0 = sat.velocity_m_s.xyz;
-    let vs = Vector::new(cs * v0.x + sn * v0.y, -sn * v0.x + cs * v0.y, v0.z);
-    let rate = los.dot(&(vs - f.velocity())) + f.clock_drift_m_s()
-        - SPEED_OF_LIGHT_M_S * sat.clock_drift_s_s;
+    let (_, sat) =
+        model::transmit_state_from_pseudorange(ctx.store, prn, ctx.t_rx, tx.pseudorange_m)?;
+    let rx = model::ReceiverPoint::new(f.position());
+    let pr = model::predict_pseudorange(&sat, &rx, f.clock_bias_m(), &ctx.atmosphere, ctx.t_rx);
+    let rate = model::predict_range_rate(
+        &sat,
+        &pr.geometry,
+        &rx.position,
+        &f.velocity(),
+        f.clock_drift_m_s(),
+    );
     Some(Prediction {
-        pseudorange_m: range + f.clock_bias_m() - SPEED_OF_LIGHT_M_S * sat.clock_bias_s
-            + iono_m
-            + tropo_m,
-        rate_m_s: rate,
-        los,
+        pseudorange_m: pr.pseudorange_m,
+        rate_m_s: rate.range_rate_m_s,
+        los: Vector::from_vec(pr.geometry.los),
     })
 }
 
@@ -347,7 +327,7 @@ fn update_channel(
         return;
     }
     let nf = n as f64;
-    let Some(p) = predict(f, slot.prn(), tx.t_sv, ctx) else {
+    let Some(p) = predict(f, slot.prn(), &tx, ctx) else {
         return;
     };
     let code = Innovation::code(
@@ -358,7 +338,7 @@ fn update_channel(
     let o = f.update(&code);
     record(stats, o);
     // The rate prediction after the code update (linear rows: only the state moved).
-    let Some(p) = predict(f, slot.prn(), tx.t_sv, ctx) else {
+    let Some(p) = predict(f, slot.prn(), &tx, ctx) else {
         return;
     };
     let rate_meas = -L1_WAVELENGTH_M * (f_nco + fll) / nf;
