@@ -16,10 +16,11 @@
 //!   the unhealthy one is reported, not dropped silently.
 
 mod cli_run;
+mod scenario_run;
 
 use cli_run::gnssrx_json;
-use gnssrx::sim::run::simulate_to_dir;
 use gnssrx::sim::scenario::{Outage, Scenario};
+use scenario_run::{scenario_file, simulate, tmp};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -38,23 +39,6 @@ const MAX_COLD_RAW_HORIZONTAL_RMS_M: f64 = 2.0;
 /// Issue 11: bit sync within 1 s of phase lock at 40 dB-Hz or more when the data has
 /// transitions.
 const MAX_BIT_SYNC_AFTER_LOCK_S: f64 = 1.0;
-
-fn scenario_file(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("testdata/scenarios")
-        .join(name)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn simulate(sc: &mut Scenario, dir: &Path) {
-    sc.validate().unwrap();
-    simulate_to_dir(sc, None, dir, &mut |_, _| {}).unwrap();
-}
 
 fn path(p: &Path) -> String {
     p.display().to_string()
@@ -109,7 +93,7 @@ fn cold_start_27_s_into_the_week_fixes_by_22_s_with_the_decoded_week() {
     let mut sc = Scenario::from_file(&scenario_file("coldstart.toml")).unwrap();
     sc.duration_s = 24.0;
     sc.truth.receiver_rate_hz = 10.0;
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let v = process(&dir.join("sim"), "rx", &dir.join("rx"), &[]);
     let ttff = v["ttff_s"].as_f64().expect("a fix without --ref-week");
     let h = v["stats_raw"]["horizontal_rms_m"].as_f64().unwrap();
@@ -151,7 +135,7 @@ fn cold_start_at_a_frame_boundary_fixes_within_1_s_of_the_ephemerides() {
     sc.duration_s = 37.5;
     sc.output.sample_rate_hz = 2.0e6;
     sc.truth.receiver_rate_hz = 10.0;
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let v = process(&dir.join("sim"), "rx", &dir.join("rx"), &[]);
     let ttff = v["ttff_s"].as_f64().expect("a fix");
     eprintln!("frame boundary: TTFF {ttff:.2} s");
@@ -165,7 +149,7 @@ fn moving_receiver_velocity_belongs_to_its_epoch() {
     // One second before the frame boundary: fixes from about 19 s, through both turns.
     sc.start.tow_s = Some(518_759.0);
     sc.truth.receiver_rate_hz = 100.0;
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let v = process(&dir.join("sim"), "car", &dir.join("rx"), &[]);
     let vel = v["stats_raw"]["velocity_rms_m_s"].as_f64().unwrap();
     let fixes = v["fixes_raw"].as_u64().unwrap();
@@ -190,7 +174,7 @@ fn noise_free_file_tracks_only_real_satellites_each_with_its_own_figures() {
         duration_s: 6.0,
         prns: vec![BLOCKED_PRN],
     });
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let sats = std::fs::read_to_string(dir.join("sim/rx_sats.csv")).unwrap();
     let mut simulated: Vec<u64> = sats
         .lines()
@@ -261,7 +245,7 @@ fn twelve_channels_go_to_the_healthy_satellites_and_none_is_dropped_silently() {
     let mut sc = Scenario::from_file(&scenario_file("channels13.toml")).unwrap();
     sc.duration_s = 8.0;
     sc.truth.receiver_rate_hz = 10.0;
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let nav = path(&dir.join("sim/nav.rnx"));
     let v = process(
         &dir.join("sim"),
@@ -293,7 +277,7 @@ fn bit_sync_within_1_s_of_phase_lock_at_45_dbhz() {
     let mut sc = Scenario::from_file(&scenario_file("static.toml")).unwrap();
     sc.duration_s = 4.0;
     sc.output.sample_rate_hz = 2.0e6;
-    simulate(&mut sc, &dir.join("sim"));
+    simulate(&sc, &dir.join("sim"));
     let t = gnssrx_json([
         "track".to_string(),
         path(&dir.join("sim/rx.ci8")),

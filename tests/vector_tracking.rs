@@ -22,12 +22,13 @@
 //!   no search); scalar's losses are printed beside it.
 
 mod cli_run;
+mod scenario_run;
 
 use cli_run::gnssrx_json;
 use gnssrx::io::rinex::obs::read_obs;
 use gnssrx::observables::ObservationEpoch;
-use gnssrx::sim::run::simulate_to_dir;
 use gnssrx::sim::scenario::{Outage, Scenario};
+use scenario_run::{scenario_file, simulate, tmp};
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -44,23 +45,6 @@ const MAX_NIS_FACTOR: f64 = 3.0;
 const MIN_VECTOR_CN0_ADVANTAGE_DB: f64 = 3.0;
 /// Start of the simulated files' week time, s (every scenario used starts there).
 const START_TOW_S: f64 = 518_760.0;
-
-fn scenario_file(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("testdata/scenarios")
-        .join(name)
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn simulate(sc: &Scenario, dir: &Path) {
-    sc.validate().unwrap();
-    simulate_to_dir(sc, None, dir, &mut |_, _| {}).unwrap();
-}
 
 /// `gnssrx process` of the simulated receiver `stem` in `sim`, assisted, in `mode`.
 fn process(sim: &Path, stem: &str, mode: &str, out: &Path) -> Value {
