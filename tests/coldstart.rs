@@ -22,7 +22,7 @@ use cli_run::gnssrx_json;
 use gnssrx::sim::scenario::{Outage, Scenario};
 use scenario_run::{scenario_file, simulate, tmp};
 use serde_json::Value;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Issue 11: first fix of the 27-s-into-the-week file at most 22 s after its start (its
 /// first subframe 1 arrives at 3.07 s; subframes 1-3 complete at 21.07 s).

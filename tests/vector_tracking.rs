@@ -31,7 +31,7 @@ use gnssrx::sim::scenario::{Outage, Scenario};
 use scenario_run::{scenario_file, simulate, tmp};
 use serde_json::Value;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Issue 12: vector raw RMS at most 10 % above scalar's.
 const MAX_VECTOR_RMS_RATIO: f64 = 1.10;
