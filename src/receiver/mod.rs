@@ -65,6 +65,7 @@
 //! into the file. The week comes from the assisting ephemeris of that satellite.
 
 pub mod images;
+pub mod ins;
 pub mod pump;
 pub mod quick;
 pub mod report;
@@ -154,6 +155,12 @@ pub enum Mode {
     Scalar,
     /// A navigation filter closes every channel's code and frequency loops ([`vector`]).
     Vector,
+    /// Scalar tracking; the GNSS/INS EKF updates with the raw PVT position and velocity
+    /// ([`ins`]).
+    Loose,
+    /// Scalar tracking; the GNSS/INS EKF updates with each satellite's pseudorange and
+    /// Doppler ([`ins`]).
+    Tight,
 }
 
 impl Mode {
@@ -162,6 +169,8 @@ impl Mode {
         match self {
             Mode::Scalar => "scalar",
             Mode::Vector => "vector",
+            Mode::Loose => "loose",
+            Mode::Tight => "tight",
         }
     }
 }
@@ -204,6 +213,8 @@ pub struct ReceiverConfig {
     pub pvt: Option<PvtConfig>,
     /// Hatch carrier smoothing (None: raw solutions only).
     pub smoothing: Option<HatchConfig>,
+    /// The IMU and coupling settings (loose and tight modes; required there).
+    pub ins: Option<ins::InsConfig>,
 }
 
 impl ReceiverConfig {
@@ -223,6 +234,7 @@ impl ReceiverConfig {
             reference_week,
             pvt: Some(PvtConfig::default()),
             smoothing: Some(HatchConfig::default()),
+            ins: None,
         }
     }
 
@@ -278,6 +290,23 @@ impl ReceiverConfig {
         if let Some(h) = &self.smoothing {
             h.validate()?;
         }
+        if matches!(self.mode, Mode::Loose | Mode::Tight) {
+            match &self.ins {
+                None => return bad("ins", "an IMU file in loose and tight modes", "none".into()),
+                Some(i)
+                    if !(i.nav_rate_hz.is_finite()
+                        && i.nav_rate_hz > 0.0
+                        && i.nav_rate_hz <= 10_000.0) =>
+                {
+                    return bad(
+                        "ins.nav_rate_hz",
+                        "0 < rate <= 10000 Hz",
+                        i.nav_rate_hz.to_string(),
+                    )
+                }
+                Some(_) => {}
+            }
+        }
         Ok(())
     }
 }
@@ -319,6 +348,8 @@ pub trait ReceiverSink {
     fn observation(&mut self, _epoch: &ObservationEpoch) {}
     /// A solution of `epoch` (raw or smoothed).
     fn solution(&mut self, _kind: SolutionKind, _sol: &PvtSolution, _epoch: &ObservationEpoch) {}
+    /// A GNSS/INS navigation output row (loose and tight modes).
+    fn ins_nav(&mut self, _rec: &ins::InsNavRecord) {}
 }
 
 /// A sink that ignores everything (for runs where only the report matters).
@@ -389,6 +420,25 @@ pub fn run(
     sink: &mut dyn ReceiverSink,
 ) -> Result<RunReport, ReceiverError> {
     cfg.validate()?;
+    match (cfg.mode, &cfg.ins) {
+        (Mode::Loose | Mode::Tight, Some(i)) => {
+            let pvt = cfg.pvt.clone().unwrap_or_default();
+            let mut driver = ins::InsDriver::new(sink, i, cfg.mode, assist, pvt);
+            let mut report = run_with(src, cfg, assist, &mut driver)?;
+            report.ins = Some(driver.finish());
+            Ok(report)
+        }
+        _ => run_with(src, cfg, assist, sink),
+    }
+}
+
+/// [`run`] with the sink (the caller's, or the coupling driver in front of it).
+fn run_with(
+    src: &mut SampleSource,
+    cfg: &ReceiverConfig,
+    assist: Option<&NavFile>,
+    sink: &mut dyn ReceiverSink,
+) -> Result<RunReport, ReceiverError> {
     let fs = src.fs_hz();
     let mut acq = Acquirer::new(fs, &cfg.acquisition)?;
     let start = src.position();
@@ -412,6 +462,7 @@ pub fn run(
         utc: assist.and_then(|a| a.utc),
         week_source: None,
         no_fix_reason: None,
+        ins: None,
     };
     if cold.acquired.is_empty() && cfg.search_interval_ms == 0 {
         report.no_fix_reason = Some("no satellite acquired".into());
@@ -432,7 +483,7 @@ pub fn run(
     }
     let vector = match cfg.mode {
         Mode::Vector => Some(vector::VectorTracking::new(cfg.vector, fs)?),
-        Mode::Scalar => None,
+        Mode::Scalar | Mode::Loose | Mode::Tight => None,
     };
     let mut run = Pass {
         cfg,

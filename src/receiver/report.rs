@@ -144,6 +144,8 @@ pub struct RunReport {
     pub week_source: Option<WeekSource>,
     /// Why no fix came, when none did.
     pub no_fix_reason: Option<String>,
+    /// What the GNSS/INS coupling did (loose and tight modes).
+    pub ins: Option<super::ins::InsReport>,
 }
 
 /// Per-satellite run statistics.

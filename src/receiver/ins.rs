@@ -1,0 +1,712 @@
+//! GNSS/INS coupling driver of the receiver (`--mode loose|tight` with `--imu`): the scalar
+//! receiver tracks as usual; after each observation epoch the error-state EKF
+//! ([`crate::deep::ekf`]) propagates with the IMU samples up to the epoch and updates with the
+//! raw PVT position and velocity (loose) or with every satellite's pseudorange and Doppler
+//! (tight, any number of satellites).
+//!
+//! Inputs: an [`InsConfig`] (the IMU file, its error model, mounting, an optional given
+//! heading, the navigation output rate), the receiver's events (it sits between the receiver
+//! and the caller's [`ReceiverSink`], forwarding everything): observation epochs, raw
+//! solutions, ephemerides and ionosphere parameters (added to those of the assisting file).
+//! Outputs: [`InsNavRecord`]s at `nav_rate_hz` (to [`ReceiverSink::ins_nav`]) and an
+//! [`InsReport`] (epochs updated, gate counts, how the filter was initialised, or why the IMU
+//! file does not cover the signal).
+//! Units: s, m, m/s, rad; clock bias m, drift m/s.
+//!
+//! Time: the IMU stamps are mapped to the receiver's time through GPS time: an epoch's
+//! receive tag `t_rx` minus the receiver clock bias (the raw fix's at the first fix, the
+//! filter's afterwards) is GPS time; a receiver-clock-stamped file is mapped through the
+//! epoch's sample. An IMU sample that straddles an epoch is split there (increments scaled by
+//! the fraction of its interval), so the filter state is at the epoch instant.
+//!
+//! Initialisation at the first fix with a velocity: position and velocity from the fix;
+//! attitude by levelling ([`crate::inertial::align`]) when the IMU data of the last
+//! [`STATIC_WINDOW_S`] before the fix are static, else roll = pitch = 0 with a 1-sigma of
+//! [`UNLEVELLED_SIGMA_RAD`]; heading given (`--imu-heading`), else by gyrocompassing when the
+//! gyro grade allows it, else from the GNSS velocity once the speed exceeds
+//! [`AlignConfig::min_gnss_speed_m_s`]. A static receiver with no heading starts with yaw 0 at
+//! a 1-sigma of [`UNKNOWN_YAW_SIGMA_RAD`] and is re-initialised with the GNSS-velocity heading
+//! once moving.
+//!
+//! Clock steps: the observables step their time tag in whole milliseconds toward GPS time;
+//! a step shifts every pseudorange by the same multiple of c * 1 ms, which the tight update
+//! detects (median residual) and takes up in an offset added to the filter's clock bias.
+//!
+//! Frames: the body origin is the antenna phase centre; `--imu-lever-arm` is the IMU's
+//! position in body axes (so the antenna lies at minus it from the IMU), `--imu-rotation` the
+//! body-to-IMU rotation (samples are turned into body axes before the filter).
+//!
+//! References: Groves, *Principles of GNSS, Inertial, and Multisensor Integrated Navigation
+//! Systems*, 2nd ed. (2013), ch. 14 (loosely and tightly coupled integration), sec. 5.6
+//! (alignment); IS-GPS-200 20.3.3.3.3.1 (transmit time from the pseudorange).
+
+use super::{Mode, ReceiverSink, SolutionKind};
+use crate::atmosphere::AtmosphereModel;
+use crate::deep::coupling::{LooseFix, SatMeasurement};
+use crate::deep::ekf::{Ekf, EkfConfig, EkfInit, EkfSnapshot, GateCounts, InitialUncertainty, POS};
+use crate::frames::{Body, Ned, Position, Rotation};
+use crate::inertial::align::{self, AlignConfig, HeadingSource, SensorSigmas, Stillness};
+use crate::inertial::imu::{ImuErrorConfig, ImuSample};
+use crate::inertial::imu_file::{ImuClock, ImuFile, ImuMounting, ImuStamp};
+use crate::inertial::strapdown::NavState;
+use crate::io::rinex::nav::NavFile;
+use crate::navdata::lnav::NavEvent;
+use crate::navdata::{EphemerisStore, IonoParams};
+use crate::observables::ObservationEpoch;
+use crate::pvt::{model, PvtConfig, PvtSolution};
+use crate::signal::{Prn, L1_WAVELENGTH_M};
+use crate::time::GpsTime;
+use crate::tracking::ChannelOutput;
+use crate::units::SPEED_OF_LIGHT_M_S;
+use nalgebra::{Matrix3, SMatrix, Vector3};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Window before the first fix checked for stillness (levelling), s.
+pub const STATIC_WINDOW_S: f64 = 2.0;
+/// Roll and pitch 1-sigma when the receiver was not static before the first fix, rad (2 deg:
+/// a road vehicle).
+pub const UNLEVELLED_SIGMA_RAD: f64 = 0.035;
+/// Yaw 1-sigma while the heading is unknown, rad.
+pub const UNKNOWN_YAW_SIGMA_RAD: f64 = 1.0;
+/// Pseudorange 1-sigma at 45 dB-Hz, m (scaled by 10^((45 - C/N0) / 20)).
+pub const PSEUDORANGE_SIGMA_45_M: f64 = 1.0;
+/// Range-rate 1-sigma at 45 dB-Hz, m/s.
+pub const RANGE_RATE_SIGMA_45_M_S: f64 = 0.05;
+/// Loose-fix 1-sigma per axis per unit of PDOP, m and m/s.
+pub const LOOSE_POSITION_SIGMA_M: f64 = 0.6;
+pub const LOOSE_VELOCITY_SIGMA_M_S: f64 = 0.03;
+/// One millisecond of range, m (the observables' clock step).
+const MS_RANGE_M: f64 = SPEED_OF_LIGHT_M_S * 1e-3;
+
+/// The coupling's settings.
+#[derive(Debug, Clone)]
+pub struct InsConfig {
+    /// The IMU file (for error messages).
+    pub imu_path: PathBuf,
+    /// Its samples.
+    pub imu: Arc<ImuFile>,
+    /// The IMU's error model (the filter's process noise).
+    pub errors: ImuErrorConfig,
+    pub mounting: ImuMounting,
+    /// A given initial heading, rad.
+    pub heading_rad: Option<f64>,
+    /// Rate of the navigation output, Hz (default 100).
+    pub nav_rate_hz: f64,
+}
+
+/// One navigation output row.
+#[derive(Debug, Clone, Copy)]
+pub struct InsNavRecord {
+    /// GPS time.
+    pub time: GpsTime,
+    /// The filter's estimate (clock bias including the clock-step offset).
+    pub snapshot: EkfSnapshot,
+    /// Covariance of position, velocity and attitude (for the NEES against truth).
+    pub p9: SMatrix<f64, 9, 9>,
+}
+
+impl InsNavRecord {
+    /// Roll, pitch, yaw relative to local NED, rad.
+    pub fn euler_rad(&self) -> (f64, f64, f64) {
+        let lla = self.snapshot.nav.position.to_lla();
+        let c: Rotation<Body, Ned> = lla.ned_to_ecef().inverse() * self.snapshot.nav.attitude;
+        c.to_euler_rad()
+    }
+}
+
+/// What the coupling did (in the run report).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct InsReport {
+    pub mode: &'static str,
+    /// Epochs with a measurement update.
+    pub epochs_updated: usize,
+    pub gate: GateCounts,
+    /// How the attitude was initialised (e.g. `level+gnss_velocity`).
+    pub init: Option<String>,
+    /// GPS time of week of the filter start, s.
+    pub start_tow_s: Option<f64>,
+    /// The IMU file does not cover the signal (the coupling stopped there).
+    pub uncovered: Option<String>,
+    /// Clock steps taken up, ms.
+    pub clock_steps_ms: i64,
+}
+
+/// The driver: a [`ReceiverSink`] between the receiver and the caller's sink.
+pub struct InsDriver<'a> {
+    inner: &'a mut dyn ReceiverSink,
+    cfg: InsConfig,
+    mode: Mode,
+    store: EphemerisStore,
+    iono: Option<IonoParams>,
+    pvt: PvtConfig,
+    samples: Vec<ImuSample>,
+    origin: ImuStamp,
+    next: usize,
+    carry: Option<ImuSample>,
+    ekf: Option<Ekf>,
+    yaw_pending: bool,
+    pending: Option<ObservationEpoch>,
+    clock_offset_m: f64,
+    next_nav_s: f64,
+    /// IMU time and GPS time of the last mapped epoch.
+    map: Option<(f64, GpsTime)>,
+    report: InsReport,
+    stopped: bool,
+}
+
+impl<'a> InsDriver<'a> {
+    /// A driver forwarding to `inner`; `assist` the assisting navigation file.
+    pub fn new(
+        inner: &'a mut dyn ReceiverSink,
+        cfg: &InsConfig,
+        mode: Mode,
+        assist: Option<&NavFile>,
+        pvt: PvtConfig,
+    ) -> InsDriver<'a> {
+        let c = cfg.mounting.body_to_imu().inverse();
+        let origin = cfg
+            .imu
+            .records
+            .first()
+            .map(|r| r.end)
+            .unwrap_or(ImuStamp::Gps(GpsTime::new(0, 0.0)));
+        let samples = cfg
+            .imu
+            .samples_since(origin)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|s| ImuSample {
+                delta_velocity_m_s: (c * Vector3::from(s.delta_velocity_m_s)).into(),
+                delta_angle_rad: (c * Vector3::from(s.delta_angle_rad)).into(),
+                ..s
+            })
+            .collect();
+        InsDriver {
+            inner,
+            cfg: cfg.clone(),
+            mode,
+            store: assist.map(NavFile::store).unwrap_or_default(),
+            iono: assist.and_then(|a| a.iono),
+            pvt,
+            samples,
+            origin,
+            next: 0,
+            carry: None,
+            ekf: None,
+            yaw_pending: false,
+            pending: None,
+            clock_offset_m: 0.0,
+            next_nav_s: f64::NEG_INFINITY,
+            map: None,
+            report: InsReport {
+                mode: mode.as_str(),
+                ..InsReport::default()
+            },
+            stopped: false,
+        }
+    }
+
+    /// Process the last held epoch and give the report.
+    pub fn finish(mut self) -> InsReport {
+        if let Some(e) = self.pending.take() {
+            self.process(&e, None);
+        }
+        if let Some(k) = &self.ekf {
+            self.report.gate = k.gate_counts();
+        }
+        self.report
+    }
+
+    /// IMU time (s since the file's first stamp) of GPS time `t` / receiver sample of `e`.
+    fn imu_time(&self, t: GpsTime, e: &ObservationEpoch) -> Option<f64> {
+        match (self.cfg.imu.clock, self.origin) {
+            (ImuClock::Gps, ImuStamp::Gps(o)) => Some(t.seconds_since(o)),
+            (ImuClock::Receiver { sample_rate_hz }, ImuStamp::Receiver(o)) => {
+                let s = e.sample?;
+                Some((s.0 as f64 - o.0 as f64) / sample_rate_hz)
+            }
+            _ => None,
+        }
+    }
+
+    fn uncovered(&mut self, what: String) {
+        self.report.uncovered = Some(format!("IMU file {}: {what}", self.cfg.imu_path.display()));
+        self.stopped = true;
+    }
+
+    fn process(&mut self, e: &ObservationEpoch, sol: Option<&PvtSolution>) {
+        if self.stopped || self.samples.is_empty() {
+            if self.samples.is_empty() && !self.stopped {
+                self.uncovered("no samples".into());
+            }
+            return;
+        }
+        if self.ekf.is_none() {
+            if let Some(s) = sol {
+                self.start(e, s);
+            }
+            return;
+        }
+        let clock_m = match (self.mode, sol) {
+            (Mode::Loose, Some(s)) => s.clock_bias_m,
+            _ => self.ekf.as_ref().map_or(0.0, |k| k.clock().0) + self.clock_offset_m,
+        };
+        let t_gps = e.t_rx.add_seconds(-clock_m / SPEED_OF_LIGHT_M_S);
+        let Some(tau) = self.imu_time(t_gps, e) else {
+            return;
+        };
+        if !self.propagate_to(tau, t_gps) {
+            return;
+        }
+        let updated = match self.mode {
+            Mode::Tight => self.update_tight(e, t_gps),
+            _ => sol.is_some_and(|s| self.update_loose(s)),
+        };
+        if updated {
+            self.report.epochs_updated += 1;
+        }
+        if self.yaw_pending {
+            if let Some(s) = sol {
+                self.resolve_yaw(s);
+            }
+        }
+    }
+
+    /// Start the filter at fix `sol` of epoch `e`.
+    fn start(&mut self, e: &ObservationEpoch, sol: &PvtSolution) {
+        let (Some(v), Some(drift)) = (sol.velocity_m_s, sol.clock_drift_m_s) else {
+            return;
+        };
+        let Some(tau) = self.imu_time(sol.t, e) else {
+            return;
+        };
+        let first = self.samples[0].t_s - self.samples[0].dt_s;
+        let last = self.samples[self.samples.len() - 1].t_s;
+        if tau < first || tau > last {
+            self.uncovered(format!(
+                "covers {first:.3}..{last:.3} s from its first stamp, the first fix (GPS tow \
+                 {:.3} s) is at {tau:.3} s",
+                sol.t.tow_s()
+            ));
+            return;
+        }
+        let lla = sol.position.to_lla();
+        let acfg = AlignConfig::default();
+        let sensors = SensorSigmas::from_error_config(&self.cfg.errors);
+        let window: Vec<ImuSample> = self
+            .samples
+            .iter()
+            .filter(|s| s.t_s <= tau && s.t_s > tau - STATIC_WINDOW_S)
+            .copied()
+            .collect();
+        let still = window.len() >= acfg.min_samples
+            && align::WindowStats::of(&window)
+                .is_ok_and(|st| matches!(align::stillness(&st, &lla, &acfg), Stillness::Static));
+        let ned_v = lla.ned_to_ecef().inverse() * v;
+        let gnss_heading = || HeadingSource::GnssVelocity {
+            velocity_m_s: ned_v,
+            sigma_m_s: 0.1,
+        };
+        let (euler, sigma, how) = if still {
+            let given = self.cfg.heading_rad.map(|y| HeadingSource::Given {
+                yaw_rad: y,
+                sigma_rad: 0.02,
+            });
+            let tries: Vec<(HeadingSource, &str)> = match given {
+                Some(g) => vec![(g, "level+given")],
+                None => vec![
+                    (HeadingSource::Gyrocompass, "level+gyrocompass"),
+                    (gnss_heading(), "level+gnss_velocity"),
+                ],
+            };
+            let got = tries.iter().find_map(|(h, how)| {
+                align::align(&window, &lla, h, &sensors, &acfg)
+                    .ok()
+                    .map(|a| (a.euler_rad, a.sigma_rad, how.to_string()))
+            });
+            match got {
+                Some(g) => g,
+                None => {
+                    // Levelled, heading unknown until moving.
+                    let Ok(a) = align::align(
+                        &window,
+                        &lla,
+                        &HeadingSource::Given {
+                            yaw_rad: 0.0,
+                            sigma_rad: UNKNOWN_YAW_SIGMA_RAD,
+                        },
+                        &sensors,
+                        &acfg,
+                    ) else {
+                        return;
+                    };
+                    self.yaw_pending = true;
+                    (
+                        a.euler_rad,
+                        a.sigma_rad,
+                        "level+heading_pending".to_string(),
+                    )
+                }
+            }
+        } else {
+            let yaw = match self.cfg.heading_rad {
+                Some(y) => Some((y, 0.02, "unlevelled+given")),
+                None => align::heading_from_velocity(&ned_v, 0.1, &acfg)
+                    .ok()
+                    .map(|h| (h.yaw_rad, h.sigma_rad.max(0.01), "unlevelled+gnss_velocity")),
+            };
+            let Some((y, ys, how)) = yaw else {
+                return;
+            };
+            (
+                [0.0, 0.0, y],
+                [UNLEVELLED_SIGMA_RAD, UNLEVELLED_SIGMA_RAD, ys],
+                how.to_string(),
+            )
+        };
+        let att_ned = Rotation::<Body, Ned>::from_euler_rad(euler[0], euler[1], euler[2]);
+        let attitude = lla.ned_to_ecef() * att_ned;
+        let lever = self.lever_arm_body_m();
+        let imu_pos = sol.position.xyz_m - attitude.quaternion() * Vector3::from(lever);
+        let nav = NavState {
+            t_s: tau,
+            position: Position::from_vec(imu_pos),
+            velocity_m_s: v,
+            attitude,
+        };
+        let mut ecfg = EkfConfig::new(self.cfg.errors);
+        ecfg.lever_arm_body_m = lever;
+        let sigma_pos = LOOSE_POSITION_SIGMA_M * 3.0 * sol.dop.pdop.max(1.0);
+        let init = EkfInit {
+            nav,
+            clock_bias_m: sol.clock_bias_m,
+            clock_drift_m_s: drift,
+            sigma: InitialUncertainty {
+                position_m: sigma_pos,
+                velocity_m_s: 0.3,
+                attitude_ned_rad: sigma.map(|s| s.max(1e-4)),
+                clock_bias_m: sigma_pos,
+                clock_drift_m_s: 0.3,
+            },
+        };
+        let Ok(ekf) = Ekf::new(ecfg, &init) else {
+            return;
+        };
+        self.ekf = Some(ekf);
+        self.report.init = Some(how);
+        self.report.start_tow_s = Some(sol.t.tow_s());
+        // Samples before the start are skipped; the one straddling it is split.
+        self.next = self.samples.partition_point(|s| s.t_s <= tau);
+        self.carry = self
+            .samples
+            .get(self.next)
+            .and_then(|s| split(s, tau).map(|(_, b)| b));
+        if self.carry.is_some() {
+            self.next += 1;
+        }
+        let rate = self.cfg.nav_rate_hz;
+        self.next_nav_s = (tau * rate).ceil() / rate;
+        self.map = Some((tau, sol.t));
+        self.emit_due(tau);
+    }
+
+    /// Antenna relative to the IMU, body axes, m.
+    fn lever_arm_body_m(&self) -> [f64; 3] {
+        self.cfg.mounting.lever_arm_m.map(|x| -x)
+    }
+
+    /// Propagate through every sample up to IMU time `tau` (GPS time `t_gps`); false when the
+    /// file ends before it.
+    fn propagate_to(&mut self, tau: f64, t_gps: GpsTime) -> bool {
+        self.map = Some((tau, t_gps));
+        loop {
+            let s = match self.carry.take() {
+                Some(c) => c,
+                None => match self.samples.get(self.next) {
+                    Some(s) => {
+                        self.next += 1;
+                        *s
+                    }
+                    None => {
+                        let last = self.samples.last().map_or(0.0, |s| s.t_s);
+                        self.uncovered(format!(
+                            "ends {last:.3} s after its first stamp, before the epoch at GPS \
+                             tow {:.3} s ({tau:.3} s)",
+                            t_gps.tow_s()
+                        ));
+                        return false;
+                    }
+                },
+            };
+            let (now, rest) = if s.t_s <= tau {
+                (Some(s), None)
+            } else {
+                match split(&s, tau) {
+                    Some((a, b)) => (Some(a), Some(b)),
+                    None => (None, Some(s)),
+                }
+            };
+            if let Some(a) = now {
+                let Some(k) = self.ekf.as_mut() else {
+                    return false;
+                };
+                if k.propagate(&a).is_err() {
+                    self.uncovered(format!("sample at {:.3} s refused by the filter", a.t_s));
+                    return false;
+                }
+                self.emit_due(a.t_s);
+            }
+            if let Some(b) = rest {
+                self.carry = Some(b);
+                return true;
+            }
+            if s.t_s >= tau {
+                return true;
+            }
+        }
+    }
+
+    /// Emit the navigation records due at or before IMU time `t_s` (the filter is there).
+    fn emit_due(&mut self, t_s: f64) {
+        let (Some(k), Some((tau, t_gps))) = (self.ekf.as_ref(), self.map) else {
+            return;
+        };
+        if t_s + 1e-9 < self.next_nav_s {
+            return;
+        }
+        let mut snapshot = k.snapshot();
+        snapshot.clock_bias_m += self.clock_offset_m;
+        let p9 = k.covariance().fixed_view::<9, 9>(POS, POS).into_owned();
+        let rec = InsNavRecord {
+            time: t_gps.add_seconds(t_s - tau),
+            snapshot,
+            p9,
+        };
+        self.inner.ins_nav(&rec);
+        let step = 1.0 / self.cfg.nav_rate_hz;
+        while self.next_nav_s <= t_s + 1e-9 {
+            self.next_nav_s += step;
+        }
+    }
+
+    fn update_loose(&mut self, s: &PvtSolution) -> bool {
+        let Some(k) = self.ekf.as_mut() else {
+            return false;
+        };
+        let pdop = s.dop.pdop.max(1.0);
+        let fix = LooseFix {
+            position: s.position,
+            position_cov_m2: Matrix3::identity() * (LOOSE_POSITION_SIGMA_M * pdop).powi(2),
+            velocity: s.velocity_m_s.map(|v| {
+                (
+                    v,
+                    Matrix3::identity() * (LOOSE_VELOCITY_SIGMA_M_S * pdop).powi(2),
+                )
+            }),
+        };
+        k.update_loose(&fix).is_ok()
+    }
+
+    fn update_tight(&mut self, e: &ObservationEpoch, t_gps: GpsTime) -> bool {
+        let Some(k) = self.ekf.as_ref() else {
+            return false;
+        };
+        let snap = k.snapshot();
+        let lever = Vector3::from(self.lever_arm_body_m());
+        let ant = snap.nav.position.xyz_m + snap.nav.attitude.quaternion() * lever;
+        let rx = model::ReceiverPoint::new(Position::from_vec(ant));
+        let atm = AtmosphereModel {
+            iono: if self.pvt.iono {
+                Some(
+                    self.iono
+                        .unwrap_or(crate::navdata::klobuchar::DEFAULT_KLOBUCHAR),
+                )
+            } else {
+                None
+            },
+            tropo: self.pvt.tropo,
+            tropo_mapping: self.pvt.tropo_mapping,
+        };
+        let clock_m = snap.clock_bias_m + self.clock_offset_m;
+        let mut meas: Vec<SatMeasurement> = Vec::with_capacity(e.sats.len());
+        let mut residuals: Vec<f64> = Vec::with_capacity(e.sats.len());
+        for o in &e.sats {
+            if !self.healthy(o.prn) {
+                continue;
+            }
+            let Some((_, sat)) =
+                model::transmit_state_from_pseudorange(&self.store, o.prn, e.t_rx, o.pseudorange_m)
+            else {
+                continue;
+            };
+            let pred = model::predict_pseudorange(&sat, &rx, clock_m, &atm, t_gps);
+            if rx.near_earth
+                && pred.geometry.elevation_rad.to_degrees() < self.pvt.elevation_mask_deg
+            {
+                continue;
+            }
+            let scale = o
+                .cn0_dbhz
+                .map_or(1.0, |c| 10f64.powf(((45.0 - c) / 20.0).max(0.0)));
+            residuals.push(o.pseudorange_m - pred.pseudorange_m);
+            meas.push(SatMeasurement {
+                sat,
+                pseudorange_m: o.pseudorange_m - pred.iono_m - pred.tropo_m - self.clock_offset_m,
+                pseudorange_sigma_m: PSEUDORANGE_SIGMA_45_M * scale,
+                range_rate_m_s: o.doppler_hz.map(|d| -L1_WAVELENGTH_M * d),
+                range_rate_sigma_m_s: RANGE_RATE_SIGMA_45_M_S * scale,
+            });
+        }
+        if meas.is_empty() {
+            return false;
+        }
+        residuals.sort_by(f64::total_cmp);
+        let median = residuals[residuals.len() / 2];
+        let steps = (median / MS_RANGE_M).round();
+        if steps != 0.0 && (median - steps * MS_RANGE_M).abs() < 0.1 * MS_RANGE_M {
+            let shift = steps * MS_RANGE_M;
+            self.clock_offset_m += shift;
+            self.report.clock_steps_ms += steps as i64;
+            for m in meas.iter_mut() {
+                m.pseudorange_m -= shift;
+            }
+        }
+        let Some(k) = self.ekf.as_mut() else {
+            return false;
+        };
+        k.update_tight(&meas).is_ok_and(|u| u.accepted > 0)
+    }
+
+    fn healthy(&self, prn: Prn) -> bool {
+        self.store
+            .iter()
+            .filter(|e| e.prn == prn)
+            .all(|e| e.health == 0)
+    }
+
+    /// The heading was unknown at the start: re-initialise the attitude's yaw from the GNSS
+    /// velocity once moving.
+    fn resolve_yaw(&mut self, sol: &PvtSolution) {
+        let (Some(v), Some(k)) = (sol.velocity_m_s, self.ekf.as_ref()) else {
+            return;
+        };
+        let lla = sol.position.to_lla();
+        let ned_v = lla.ned_to_ecef().inverse() * v;
+        let Ok(h) = align::heading_from_velocity(&ned_v, 0.1, &AlignConfig::default()) else {
+            return;
+        };
+        let snap = k.snapshot();
+        let c: Rotation<Body, Ned> = lla.ned_to_ecef().inverse() * snap.nav.attitude;
+        let (r, p, _) = c.to_euler_rad();
+        let sig = k.sigmas();
+        let att_ned = Rotation::<Body, Ned>::from_euler_rad(r, p, h.yaw_rad);
+        let init = EkfInit {
+            nav: NavState {
+                attitude: lla.ned_to_ecef() * att_ned,
+                ..snap.nav
+            },
+            clock_bias_m: snap.clock_bias_m,
+            clock_drift_m_s: snap.clock_drift_m_s,
+            sigma: InitialUncertainty {
+                position_m: sig[0].max(0.1),
+                velocity_m_s: sig[3].max(0.05),
+                attitude_ned_rad: [
+                    UNLEVELLED_SIGMA_RAD.min(sig[6].max(1e-3)),
+                    UNLEVELLED_SIGMA_RAD.min(sig[7].max(1e-3)),
+                    h.sigma_rad.max(0.01),
+                ],
+                clock_bias_m: sig[15].max(0.1),
+                clock_drift_m_s: sig[16].max(0.01),
+            },
+        };
+        let gate = k.gate_counts();
+        if let Ok(new) = Ekf::new(*k.config(), &init) {
+            // Gate counts carry over in the report.
+            self.report.gate.accepted += gate.accepted;
+            self.report.gate.rejected += gate.rejected;
+            self.ekf = Some(new);
+            self.yaw_pending = false;
+            if let Some(i) = self.report.init.as_mut() {
+                *i = i.replace("heading_pending", "gnss_velocity");
+            }
+        }
+    }
+}
+
+/// Split sample `s` at time `tau` inside its interval: the part up to `tau` and the rest.
+fn split(s: &ImuSample, tau: f64) -> Option<(ImuSample, ImuSample)> {
+    let start = s.t_s - s.dt_s;
+    if !(tau > start && tau < s.t_s) {
+        return None;
+    }
+    let f = (tau - start) / s.dt_s;
+    let part = |k: f64, t_s: f64, dt_s: f64| ImuSample {
+        t_s,
+        dt_s,
+        delta_velocity_m_s: s.delta_velocity_m_s.map(|x| x * k),
+        delta_angle_rad: s.delta_angle_rad.map(|x| x * k),
+    };
+    Some((part(f, tau, tau - start), part(1.0 - f, s.t_s, s.t_s - tau)))
+}
+
+impl ReceiverSink for InsDriver<'_> {
+    fn tracking(&mut self, k: usize, prn: Prn, out: &ChannelOutput, frame_sync: bool) {
+        self.inner.tracking(k, prn, out, frame_sync);
+    }
+
+    fn nav_event(&mut self, prn: Prn, event: &NavEvent) {
+        match event {
+            NavEvent::Ephemeris(e) => self.store.insert(*e),
+            NavEvent::Iono(p) => self.iono = Some(*p),
+            _ => {}
+        }
+        self.inner.nav_event(prn, event);
+    }
+
+    fn observation(&mut self, epoch: &ObservationEpoch) {
+        self.inner.observation(epoch);
+        if let Some(e) = self.pending.take() {
+            self.process(&e, None);
+        }
+        self.pending = Some(epoch.clone());
+    }
+
+    fn solution(&mut self, kind: SolutionKind, sol: &PvtSolution, epoch: &ObservationEpoch) {
+        self.inner.solution(kind, sol, epoch);
+        if kind == SolutionKind::Raw && self.pending.as_ref().is_some_and(|p| p.t_rx == epoch.t_rx)
+        {
+            if let Some(e) = self.pending.take() {
+                self.process(&e, Some(sol));
+            }
+        }
+    }
+
+    fn ins_nav(&mut self, rec: &InsNavRecord) {
+        self.inner.ins_nav(rec);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sample split at a time inside its interval keeps the sum of its increments.
+    #[test]
+    fn split_keeps_increments() {
+        let s = ImuSample {
+            t_s: 1.0,
+            dt_s: 0.01,
+            delta_velocity_m_s: [0.1, 0.2, -0.098],
+            delta_angle_rad: [1e-4, 0.0, 2e-4],
+        };
+        let (a, b) = split(&s, 0.9925).unwrap();
+        assert!((a.dt_s - 0.0025).abs() < 1e-12 && (b.dt_s - 0.0075).abs() < 1e-12);
+        for i in 0..3 {
+            let sum = a.delta_velocity_m_s[i] + b.delta_velocity_m_s[i];
+            assert!((sum - s.delta_velocity_m_s[i]).abs() < 1e-15);
+        }
+        assert!(split(&s, 1.0).is_none() && split(&s, 0.99).is_none());
+    }
+}
