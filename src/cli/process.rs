@@ -25,6 +25,13 @@ use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
+use crate::deep::ekf::{nav_error, nav_nees};
+use crate::frames::{Body, Ned, Rotation};
+use crate::inertial::imu::ImuGrade;
+use crate::inertial::imu_file::{read_file as read_imu_file, ImuMounting, ImuReadOptions};
+use crate::inertial::strapdown::NavState;
+use crate::receiver::ins::{InsConfig, InsNavRecord, InsReport};
+use nalgebra::Vector3;
 use crate::receiver::{Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
@@ -53,6 +60,11 @@ pub enum ModeArg {
     /// A navigation filter closes every channel's code and frequency loops (after a first
     /// scalar fix); blocked satellites coast on it and resume without a search.
     Vector,
+    /// Scalar tracking with the GNSS/INS EKF on the raw PVT position and velocity (`--imu`).
+    Loose,
+    /// Scalar tracking with the GNSS/INS EKF on each satellite's pseudorange and Doppler
+    /// (`--imu`; works with fewer than four satellites).
+    Tight,
 }
 
 impl ModeArg {
@@ -61,6 +73,8 @@ impl ModeArg {
         match self {
             ModeArg::Scalar => Mode::Scalar,
             ModeArg::Vector => Mode::Vector,
+            ModeArg::Loose => Mode::Loose,
+            ModeArg::Tight => Mode::Tight,
         }
     }
 }
@@ -72,6 +86,15 @@ pub enum DynamicsArg {
     Pedestrian,
     Vehicle,
     Aircraft,
+}
+
+/// IMU error grade of the GNSS/INS filter's process noise (`inertial::imu::ImuGrade`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ImuGradeArg {
+    Consumer,
+    Automotive,
+    Tactical,
+    Navigation,
 }
 
 /// The receiver oscillator of the vector filter's clock model.
@@ -102,6 +125,24 @@ pub struct ProcessArgs {
     pub oscillator: OscillatorArg,
     #[command(flatten)]
     pub tracking: TrackingArgs,
+    /// Loose/tight modes: IMU CSV (`inertial::imu_file`; the simulator's `<receiver>_imu.csv`).
+    #[arg(long, value_name = "CSV")]
+    pub imu: Option<PathBuf>,
+    /// IMU position in body axes (x fwd, y right, z down) from the antenna, m `X,Y,Z`.
+    #[arg(long = "imu-lever-arm", value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub imu_lever_arm: Option<String>,
+    /// Body-to-IMU rotation, deg `R,P,Y` (ZYX).
+    #[arg(long = "imu-rotation", value_name = "R,P,Y", allow_hyphen_values = true)]
+    pub imu_rotation: Option<String>,
+    /// IMU error grade (the filter's process noise).
+    #[arg(long = "imu-grade", value_enum, default_value = "automotive")]
+    pub imu_grade: ImuGradeArg,
+    /// Initial heading, deg from north (else gyrocompassing or the GNSS velocity).
+    #[arg(long = "imu-heading", value_name = "DEG", allow_hyphen_values = true)]
+    pub imu_heading_deg: Option<f64>,
+    /// Rate of `nav.csv`, Hz.
+    #[arg(long = "nav-rate-hz", value_name = "HZ", default_value_t = 100.0)]
+    pub nav_rate_hz: f64,
     /// Satellites to search for: PRNs and ranges, e.g. 1-32 or 3,7,10-12.
     #[arg(long, value_name = "LIST", default_value = "1-32")]
     pub prn: String,
@@ -343,6 +384,8 @@ struct Collector {
     kml: KmlWriter<BufWriter<File>>,
     write_error: Option<String>,
     progress: Option<indicatif::ProgressBar>,
+    /// `nav.csv` and the statistics against truth (loose and tight modes).
+    nav: Option<NavOutput>,
 }
 
 impl Collector {
@@ -354,6 +397,14 @@ impl Collector {
 }
 
 impl ReceiverSink for Collector {
+    fn ins_nav(&mut self, rec: &InsNavRecord) {
+        if let Some(n) = self.nav.as_mut() {
+            if let Err(e) = n.write(rec) {
+                self.fail("nav.csv", e);
+            }
+        }
+    }
+
     fn tracking(
         &mut self,
         _k: usize,
@@ -486,6 +537,8 @@ pub struct ProcessSummary {
     raim: RaimCounts,
     stats: Option<AccuracyStats>,
     stats_raw: Option<AccuracyStats>,
+    /// The GNSS/INS coupling (loose and tight modes).
+    ins: Option<InsSummary>,
     ephemerides_decoded: usize,
     files: Vec<String>,
     elapsed_s: f64,
@@ -517,6 +570,10 @@ impl ProcessSummary {
     /// Signal duration / wall time.
     pub fn realtime_factor(&self) -> f64 {
         self.realtime_factor
+    }
+    /// The GNSS/INS coupling's summary.
+    pub fn ins(&self) -> Option<&InsSummary> {
+        self.ins.as_ref()
     }
     /// Files written.
     pub fn files(&self) -> &[String] {
@@ -562,6 +619,248 @@ fn create(path: &Path) -> Result<BufWriter<File>, CliError> {
     File::create(path)
         .map(BufWriter::new)
         .map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+/// The coupling settings from the flags: `--imu` is required in loose and tight modes and
+/// refused in the others.
+fn ins_config(args: &ProcessArgs) -> Result<Option<InsConfig>, CliError> {
+    let coupled = matches!(args.mode, ModeArg::Loose | ModeArg::Tight);
+    let path = match (&args.imu, coupled) {
+        (None, false) => return Ok(None),
+        (Some(_), false) => {
+            return Err(Box::new(ArgError {
+                option: "--imu",
+                expected: "--mode loose or --mode tight with an IMU file",
+                found: format!("--mode {}", args.mode.mode().as_str()),
+            }))
+        }
+        (None, true) => {
+            return Err(Box::new(ArgError {
+                option: "--imu",
+                expected: "an IMU CSV file in --mode loose/tight",
+                found: "none".into(),
+            }))
+        }
+        (Some(p), true) => p,
+    };
+    if !(args.nav_rate_hz.is_finite() && args.nav_rate_hz > 0.0 && args.nav_rate_hz <= 10_000.0)
+    {
+        return Err(Box::new(ArgError {
+            option: "--nav-rate-hz",
+            expected: "a rate in Hz, 0 < rate <= 10000",
+            found: args.nav_rate_hz.to_string(),
+        }));
+    }
+    if let Some(h) = args.imu_heading_deg {
+        if !h.is_finite() {
+            return Err(Box::new(ArgError {
+                option: "--imu-heading",
+                expected: "a finite heading in degrees",
+                found: h.to_string(),
+            }));
+        }
+    }
+    let mounting = ImuMounting::parse(args.imu_lever_arm.as_deref(), args.imu_rotation.as_deref())?;
+    let imu = read_imu_file(path, &ImuReadOptions::default())?;
+    if imu.records.is_empty() {
+        return Err(format!("--imu {}: no samples", path.display()).into());
+    }
+    let grade = match args.imu_grade {
+        ImuGradeArg::Consumer => ImuGrade::Consumer,
+        ImuGradeArg::Automotive => ImuGrade::Automotive,
+        ImuGradeArg::Tactical => ImuGrade::Tactical,
+        ImuGradeArg::Navigation => ImuGrade::Navigation,
+    };
+    Ok(Some(InsConfig {
+        imu_path: path.clone(),
+        imu: std::sync::Arc::new(imu),
+        errors: grade.errors(),
+        mounting,
+        heading_rad: args.imu_heading_deg.map(f64::to_radians),
+        nav_rate_hz: args.nav_rate_hz,
+    }))
+}
+
+/// Two-sided 95 % bounds of a chi-square with 9 degrees of freedom (the NEES of position,
+/// velocity and attitude of a consistent filter).
+pub const NEES9_BOUNDS_95: (f64, f64) = (2.700, 19.023);
+
+/// `nav.csv` and the accumulated errors against truth.
+struct NavOutput {
+    file: BufWriter<File>,
+    truth: Option<Vec<ReceiverTruthRow>>,
+    rows: usize,
+    sum_pos2: [f64; 3],
+    sum_vel2: f64,
+    sum_att2: [f64; 3],
+    nees_sum: f64,
+    nees_in_bounds: usize,
+    nees_n: usize,
+    compared: usize,
+}
+
+/// The `ins` part of the summary.
+#[derive(Debug, Serialize)]
+pub struct InsSummary {
+    #[serde(flatten)]
+    pub report: InsReport,
+    /// Rows of `nav.csv`.
+    pub nav_rows: usize,
+    /// Against `--truth` (every `nav.csv` row within 1 ms of a truth row).
+    pub stats: Option<InsStats>,
+}
+
+/// The coupling's errors against truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct InsStats {
+    pub rows_compared: usize,
+    /// ENU position RMS of the IMU (antenna with a zero lever arm), m.
+    pub enu_rms_m: [f64; 3],
+    pub horizontal_rms_m: f64,
+    pub rms_3d_m: f64,
+    pub velocity_rms_m_s: f64,
+    /// Roll, pitch, yaw RMS, deg.
+    pub attitude_rms_deg: [f64; 3],
+    pub nees_mean: Option<f64>,
+    /// Share of rows whose NEES lies within the chi-square(9) 95 % bounds.
+    pub nees_in_bounds_fraction: Option<f64>,
+}
+
+const NAV_CSV_HEADER: &str = "gps_week,gps_tow_s,x_m,y_m,z_m,lat_deg,lon_deg,h_m,\
+vn_m_s,ve_m_s,vd_m_s,roll_deg,pitch_deg,yaw_deg,\
+ba_x_m_s2,ba_y_m_s2,ba_z_m_s2,bg_x_rad_s,bg_y_rad_s,bg_z_rad_s,clock_bias_m,clock_drift_m_s,\
+sd_n_m,sd_e_m,sd_d_m,sd_vn_m_s,sd_ve_m_s,sd_vd_m_s,sd_roll_deg,sd_pitch_deg,sd_yaw_deg,\
+sd_ba_x_m_s2,sd_ba_y_m_s2,sd_ba_z_m_s2,sd_bg_x_rad_s,sd_bg_y_rad_s,sd_bg_z_rad_s,\
+sd_clock_bias_m,sd_clock_drift_m_s";
+
+impl NavOutput {
+    fn new(path: &std::path::Path, truth: Option<Vec<ReceiverTruthRow>>) -> Result<NavOutput, CliError> {
+        let mut file = create(path)?;
+        writeln!(file, "{NAV_CSV_HEADER}").map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(NavOutput {
+            file,
+            truth,
+            rows: 0,
+            sum_pos2: [0.0; 3],
+            sum_vel2: 0.0,
+            sum_att2: [0.0; 3],
+            nees_sum: 0.0,
+            nees_in_bounds: 0,
+            nees_n: 0,
+            compared: 0,
+        })
+    }
+
+    fn write(&mut self, rec: &InsNavRecord) -> std::io::Result<()> {
+        let s = &rec.snapshot;
+        let lla = s.nav.position.to_lla();
+        let c_e_n = lla.ned_to_ecef_matrix().transpose();
+        let block = |i: usize| {
+            let p = rec.p9.fixed_view::<3, 3>(i, i).into_owned();
+            let q = c_e_n * p * c_e_n.transpose();
+            [q[(0, 0)], q[(1, 1)], q[(2, 2)]].map(|x| x.max(0.0).sqrt())
+        };
+        let (sp, sv, sa) = (block(0), block(3), block(6));
+        let v = (lla.ned_to_ecef().inverse() * s.nav.velocity_m_s).to_array();
+        let (r, p, y) = rec.euler_rad();
+        let mut line = format!(
+            "{},{:.4},{:.4},{:.4},{:.4},{:.9},{:.9},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5}",
+            rec.time.week(),
+            rec.time.tow_s(),
+            s.nav.position.xyz_m.x,
+            s.nav.position.xyz_m.y,
+            s.nav.position.xyz_m.z,
+            lla.lat_rad.to_degrees(),
+            lla.lon_rad.to_degrees(),
+            lla.height_m,
+            v[0],
+            v[1],
+            v[2],
+            r.to_degrees(),
+            p.to_degrees(),
+            y.to_degrees().rem_euclid(360.0)
+        );
+        for x in s.accel_bias_m_s2.iter().chain(s.gyro_bias_rad_s.iter()) {
+            line += &format!(",{x:.6e}");
+        }
+        line += &format!(",{:.4},{:.5}", s.clock_bias_m, s.clock_drift_m_s);
+        for x in sp.iter().chain(sv.iter()) {
+            line += &format!(",{x:.4}");
+        }
+        for x in sa {
+            line += &format!(",{:.5}", x.to_degrees());
+        }
+        for x in &s.sigma[9..] {
+            line += &format!(",{x:.4e}");
+        }
+        writeln!(self.file, "{line}")?;
+        self.rows += 1;
+        self.compare(rec);
+        Ok(())
+    }
+
+    /// Errors of `rec` against the truth row at its time (within 1 ms).
+    fn compare(&mut self, rec: &InsNavRecord) {
+        let Some(truth) = self.truth.as_ref() else {
+            return;
+        };
+        let k = truth.partition_point(|r| r.time.seconds_since(rec.time) < -1e-3);
+        let Some(t) = truth.get(k).filter(|r| r.time.seconds_since(rec.time).abs() <= 1e-3) else {
+            return;
+        };
+        let lla = t.position.to_lla();
+        let att_ned = Rotation::<Body, Ned>::from_euler_rad(t.roll_rad, t.pitch_rad, t.heading_rad);
+        let truth_nav = NavState {
+            t_s: rec.snapshot.nav.t_s,
+            position: t.position,
+            velocity_m_s: t.velocity_m_s,
+            attitude: lla.ned_to_ecef() * att_ned,
+        };
+        let e = nav_error(&rec.snapshot.nav, &truth_nav);
+        let enu = crate::frames::enu_rotation(&lla) * Vector3::new(e[0], e[1], e[2]);
+        for i in 0..3 {
+            self.sum_pos2[i] += enu[i] * enu[i];
+        }
+        self.sum_vel2 += e[3] * e[3] + e[4] * e[4] + e[5] * e[5];
+        let (r, p, y) = rec.euler_rad();
+        let wrap = |d: f64| (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let d = [wrap(r - t.roll_rad), wrap(p - t.pitch_rad), wrap(y - t.heading_rad)];
+        for i in 0..3 {
+            self.sum_att2[i] += d[i] * d[i];
+        }
+        if let Some(n) = nav_nees(&rec.snapshot.nav, &rec.p9, &truth_nav) {
+            self.nees_sum += n;
+            self.nees_n += 1;
+            if (NEES9_BOUNDS_95.0..=NEES9_BOUNDS_95.1).contains(&n) {
+                self.nees_in_bounds += 1;
+            }
+        }
+        self.compared += 1;
+    }
+
+    fn finish(mut self, report: InsReport) -> std::io::Result<InsSummary> {
+        self.file.flush()?;
+        let n = self.compared as f64;
+        let stats = (self.compared > 0).then(|| {
+            let enu = self.sum_pos2.map(|x| (x / n).sqrt());
+            InsStats {
+                rows_compared: self.compared,
+                enu_rms_m: enu,
+                horizontal_rms_m: enu[0].hypot(enu[1]),
+                rms_3d_m: (enu[0].powi(2) + enu[1].powi(2) + enu[2].powi(2)).sqrt(),
+                velocity_rms_m_s: (self.sum_vel2 / n).sqrt(),
+                attitude_rms_deg: self.sum_att2.map(|x| (x / n).sqrt().to_degrees()),
+                nees_mean: (self.nees_n > 0).then(|| self.nees_sum / self.nees_n as f64),
+                nees_in_bounds_fraction: (self.nees_n > 0)
+                    .then(|| self.nees_in_bounds as f64 / self.nees_n as f64),
+            }
+        });
+        Ok(InsSummary {
+            report,
+            nav_rows: self.rows,
+            stats,
+        })
+    }
 }
 
 /// Run `process`; returns the outcome and the summary (also used by `demo`).
@@ -631,6 +930,10 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         smoothing,
         ..ReceiverConfig::new(reference_week)
     };
+    let cfg = ReceiverConfig {
+        ins: ins_config(args)?,
+        ..cfg
+    };
     cfg.validate()?;
     std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
     let leap = assist
@@ -684,6 +987,10 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         kml: KmlWriter::new(create(&path_of("pvt.kml"))?, &name, leap)?,
         write_error: None,
         progress,
+        nav: match cfg.ins {
+            Some(_) => Some(NavOutput::new(&path_of("nav.csv"), truth.clone())?),
+            None => None,
+        },
     };
     let report: RunReport = crate::receiver::run(&mut src, &cfg, assist.as_ref(), &mut sink)?;
     let acquired_summary = |a: &crate::acquisition::AcqResult| AcquiredSummary {
@@ -712,11 +1019,25 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         gpx,
         kml,
         write_error,
+        nav,
         ..
     } = sink;
     if let Some(e) = write_error {
         return Err(format!("{}: {e}", args.out.display()).into());
     }
+    if let Some(u) = report.ins.as_ref().and_then(|i| i.uncovered.as_ref()) {
+        return Err(format!("--imu: {u}").into());
+    }
+    let ins = match (nav, report.ins.clone()) {
+        (Some(n), Some(r)) => {
+            let path = path_of("nav.csv");
+            let s = n
+                .finish(r)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            Some(s)
+        }
+        _ => None,
+    };
     nmea.finish()?;
     gpx.finish()?;
     kml.finish()?;
@@ -724,6 +1045,9 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         .iter()
         .map(|f| path_of(f).display().to_string())
         .collect();
+    if ins.is_some() {
+        files.push(path_of("nav.csv").display().to_string());
+    }
     csv.finish()
         .map_err(|e| format!("{}: {e}", csv_path.display()))?;
     files.push(csv_path.display().to_string());
@@ -819,6 +1143,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         raim,
         stats,
         stats_raw,
+        ins,
         ephemerides_decoded: report.decoded.len(),
         files: {
             files.push(path_of("summary.json").display().to_string());
