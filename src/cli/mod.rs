@@ -56,6 +56,8 @@ pub struct Cli {
     pub command: Command,
 }
 
+/// The subcommands (parsed once; the size of the largest, `process`, does not matter).
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug)]
 pub enum Command {
     #[command(about = "Find GPS L1 C/A satellites in a sample file (FFT code-phase search)", after_help = OUTPUT_RULE)]

@@ -17,21 +17,20 @@ use crate::cli::solve::{
 use crate::cli::source_args::SourceArgs;
 use crate::cli::tracking_args::TrackingArgs;
 use crate::cli::{print_json, CliError, Outcome};
+use crate::deep::ekf::{nav_error, nav_nees};
 use crate::deep::vector::{Dynamics, Oscillator, VectorConfig};
+use crate::frames::{Body, Ned, Rotation};
 use crate::frames::{Ecef, Position, Vector};
+use crate::inertial::imu::ImuGrade;
+use crate::inertial::imu_file::{read_file as read_imu_file, ImuMounting, ImuReadOptions};
+use crate::inertial::strapdown::NavState;
 use crate::io::rinex::nav::{write_nav, NavFile};
 use crate::io::rinex::obs::{format_obs_v305, ObsWriterHeader};
 use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
-use crate::deep::ekf::{nav_error, nav_nees};
-use crate::frames::{Body, Ned, Rotation};
-use crate::inertial::imu::ImuGrade;
-use crate::inertial::imu_file::{read_file as read_imu_file, ImuMounting, ImuReadOptions};
-use crate::inertial::strapdown::NavState;
 use crate::receiver::ins::{InsConfig, InsNavRecord, InsReport};
-use nalgebra::Vector3;
 use crate::receiver::{Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
@@ -40,6 +39,7 @@ use crate::report::pvt_plots;
 use crate::sim::truth::{read_receiver_csv, truth_at, ReceiverTruthRow};
 use crate::time::{CalendarTime, GpsTime};
 use clap::{Args, ValueEnum};
+use nalgebra::Vector3;
 use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
@@ -129,10 +129,18 @@ pub struct ProcessArgs {
     #[arg(long, value_name = "CSV")]
     pub imu: Option<PathBuf>,
     /// IMU position in body axes (x fwd, y right, z down) from the antenna, m `X,Y,Z`.
-    #[arg(long = "imu-lever-arm", value_name = "X,Y,Z", allow_hyphen_values = true)]
+    #[arg(
+        long = "imu-lever-arm",
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true
+    )]
     pub imu_lever_arm: Option<String>,
     /// Body-to-IMU rotation, deg `R,P,Y` (ZYX).
-    #[arg(long = "imu-rotation", value_name = "R,P,Y", allow_hyphen_values = true)]
+    #[arg(
+        long = "imu-rotation",
+        value_name = "R,P,Y",
+        allow_hyphen_values = true
+    )]
     pub imu_rotation: Option<String>,
     /// IMU error grade (the filter's process noise).
     #[arg(long = "imu-grade", value_enum, default_value = "automotive")]
@@ -643,8 +651,7 @@ fn ins_config(args: &ProcessArgs) -> Result<Option<InsConfig>, CliError> {
         }
         (Some(p), true) => p,
     };
-    if !(args.nav_rate_hz.is_finite() && args.nav_rate_hz > 0.0 && args.nav_rate_hz <= 10_000.0)
-    {
+    if !(args.nav_rate_hz.is_finite() && args.nav_rate_hz > 0.0 && args.nav_rate_hz <= 10_000.0) {
         return Err(Box::new(ArgError {
             option: "--nav-rate-hz",
             expected: "a rate in Hz, 0 < rate <= 10000",
@@ -734,7 +741,10 @@ sd_ba_x_m_s2,sd_ba_y_m_s2,sd_ba_z_m_s2,sd_bg_x_rad_s,sd_bg_y_rad_s,sd_bg_z_rad_s
 sd_clock_bias_m,sd_clock_drift_m_s";
 
 impl NavOutput {
-    fn new(path: &std::path::Path, truth: Option<Vec<ReceiverTruthRow>>) -> Result<NavOutput, CliError> {
+    fn new(
+        path: &std::path::Path,
+        truth: Option<Vec<ReceiverTruthRow>>,
+    ) -> Result<NavOutput, CliError> {
         let mut file = create(path)?;
         writeln!(file, "{NAV_CSV_HEADER}").map_err(|e| format!("{}: {e}", path.display()))?;
         Ok(NavOutput {
@@ -805,7 +815,10 @@ impl NavOutput {
             return;
         };
         let k = truth.partition_point(|r| r.time.seconds_since(rec.time) < -1e-3);
-        let Some(t) = truth.get(k).filter(|r| r.time.seconds_since(rec.time).abs() <= 1e-3) else {
+        let Some(t) = truth
+            .get(k)
+            .filter(|r| r.time.seconds_since(rec.time).abs() <= 1e-3)
+        else {
             return;
         };
         let lla = t.position.to_lla();
@@ -823,10 +836,16 @@ impl NavOutput {
         }
         self.sum_vel2 += e[3] * e[3] + e[4] * e[4] + e[5] * e[5];
         let (r, p, y) = rec.euler_rad();
-        let wrap = |d: f64| (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-        let d = [wrap(r - t.roll_rad), wrap(p - t.pitch_rad), wrap(y - t.heading_rad)];
-        for i in 0..3 {
-            self.sum_att2[i] += d[i] * d[i];
+        let wrap = |d: f64| {
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        };
+        let d = [
+            wrap(r - t.roll_rad),
+            wrap(p - t.pitch_rad),
+            wrap(y - t.heading_rad),
+        ];
+        for (sum, x) in self.sum_att2.iter_mut().zip(d) {
+            *sum += x * x;
         }
         if let Some(n) = nav_nees(&rec.snapshot.nav, &rec.p9, &truth_nav) {
             self.nees_sum += n;
