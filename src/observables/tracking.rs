@@ -65,7 +65,7 @@ pub struct ChannelSnapshot {
     /// Carrier continuity markers.
     pub lock_count: u32,
     pub phase_locked: bool,
-    /// False when the channel is lost or idle (no observation).
+    /// True only while the channel tracks (`Tracking` or `BitSynced`); no observation otherwise.
     pub code_locked: bool,
 }
 
@@ -83,11 +83,12 @@ impl ChannelSnapshot {
             cn0_dbhz: ch.cn0_dbhz(),
             lock_count: ch.lock_count(),
             phase_locked: ch.phase_locked(),
-            code_locked: !matches!(
+            // Only a pulled-in channel gives observations: after a narrow re-acquisition the
+            // channel is back in `PullIn` with its old anchor, and a hit on noise would give
+            // pseudoranges kilometres off until the lock test fails (seen after a 10 s outage).
+            code_locked: matches!(
                 ch.state(),
-                crate::tracking::ChannelState::Lost
-                    | crate::tracking::ChannelState::Coasting
-                    | crate::tracking::ChannelState::Idle
+                crate::tracking::ChannelState::Tracking | crate::tracking::ChannelState::BitSynced
             ),
         }
     }
