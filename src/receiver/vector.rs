@@ -40,7 +40,7 @@ use super::slot::Slot;
 use crate::atmosphere::AtmosphereModel;
 use crate::deep::vector::{Innovation, VectorConfig, VectorError, VectorFilter};
 use crate::frames::{Ecef, Vector};
-use crate::navdata::{EphemerisStore, IonoParams};
+use crate::navdata::{EphemerisStore, IonoParams, SatState};
 use crate::observables::tracking::{ChannelSnapshot, ObservablesBuilder};
 use crate::pvt::{model, PvtConfig, PvtSolution};
 use crate::signal::{CA_CHIP_RATE_HZ, L1_HZ};
@@ -84,6 +84,8 @@ pub struct VectorTracking {
     pub max_coast_s: f64,
     /// Per PRN (index prn - 1).
     stats: Vec<InnovationStats>,
+    /// Per slot, this block's replica pseudorange and satellite state (reused buffer).
+    tx: Vec<Option<TransmitTime>>,
     fs_hz: f64,
 }
 
@@ -106,6 +108,7 @@ impl VectorTracking {
             fixes_seen: 0,
             max_coast_s: 30.0,
             stats: vec![InnovationStats::default(); 32],
+            tx: Vec::new(),
             fs_hz,
         })
     }
@@ -167,6 +170,13 @@ impl VectorTracking {
                 tropo_mapping: pvt.tropo_mapping,
             },
         };
+        self.tx.clear();
+        self.tx.extend(
+            slots
+                .iter()
+                .enumerate()
+                .map(|(k, s)| transmit_time(obs, k, s, &ctx)),
+        );
         // Measurement updates (steered channels with a signal this block).
         for (k, slot) in slots.iter().enumerate() {
             if !matches!(slot.channel.steering(), Steering::Vector(_))
@@ -174,14 +184,14 @@ impl VectorTracking {
             {
                 continue;
             }
-            let Some(tx) = transmit_time(obs, k, slot, t_rx) else {
+            let Some(tx) = &self.tx[k] else {
                 continue;
             };
             let stats = &mut self.stats[slot.prn().0 as usize - 1];
             update_channel(filter, slot, &ctx, tx, stats);
         }
         // Commands.
-        let fix_used = fix.map(|(_, s)| s.sats_used.clone()).unwrap_or_default();
+        let fix_used = fix.map_or(&[][..], |(_, s)| s.sats_used.as_slice());
         for (k, slot) in slots.iter_mut().enumerate() {
             let steered = matches!(slot.channel.steering(), Steering::Vector(_));
             if steered && slot.channel.coasted_ms() as f64 * 1e-3 > self.max_coast_s {
@@ -195,12 +205,10 @@ impl VectorTracking {
             if !(steered || ready) || !slot.is_active() {
                 continue;
             }
-            let Some(tx) = transmit_time(obs, k, slot, t_rx) else {
+            let Some(tx) = &self.tx[k] else {
                 continue;
             };
-            let Some(p) = predict(filter, slot.prn(), &tx, &ctx) else {
-                continue;
-            };
+            let p = predict(filter, tx, &ctx);
             let doppler_hz = -p.rate_m_s / L1_WAVELENGTH_M;
             let correction_chips = (tx.pseudorange_m - p.pseudorange_m) / CHIP_M;
             if correction_chips.abs() > MAX_CORRECTION_CHIPS {
@@ -249,54 +257,54 @@ struct Ctx<'a> {
     atmosphere: AtmosphereModel,
 }
 
-/// A replica's pseudorange at the block's end.
+/// A replica's pseudorange at the block's end and the satellite's state at its transmit
+/// time (found once per block, shared by the updates and the command).
 struct TransmitTime {
     /// `c (t_rx - t_sv)`, with `t_sv` the replica's transmit time by the satellite clock, m.
     pseudorange_m: f64,
+    sat: SatState,
 }
 
 fn transmit_time(
     obs: &ObservablesBuilder,
     k: usize,
     slot: &Slot,
-    t_rx: GpsTime,
+    ctx: &Ctx,
 ) -> Option<TransmitTime> {
-    if slot.awaiting_anchor {
+    if slot.awaiting_anchor || !slot.is_active() {
         return None;
     }
     let snap = ChannelSnapshot::of(&slot.channel);
     let tow = obs.transmit_tow_s(k, &snap)?;
-    let dt = GpsTime::tow_difference(t_rx.tow_s(), tow);
-    (0.0..0.2).contains(&dt).then_some(TransmitTime {
-        pseudorange_m: SPEED_OF_LIGHT_M_S * dt,
-    })
+    let dt = GpsTime::tow_difference(ctx.t_rx.tow_s(), tow);
+    if !(0.0..0.2).contains(&dt) {
+        return None;
+    }
+    let pseudorange_m = SPEED_OF_LIGHT_M_S * dt;
+    let (_, sat) =
+        model::transmit_state_from_pseudorange(ctx.store, slot.prn(), ctx.t_rx, pseudorange_m)?;
+    Some(TransmitTime { pseudorange_m, sat })
 }
 
 /// The filter's predicted pseudorange, rate and line of sight of `prn` for a replica whose
 /// pseudorange at the block's end is `tx` (the measurement model of [`crate::pvt::model`]: the
 /// satellite state at the replica's transmit time, Sagnac, clocks and atmosphere).
-fn predict(
-    f: &VectorFilter,
-    prn: crate::signal::Prn,
-    tx: &TransmitTime,
-    ctx: &Ctx,
-) -> Option<Prediction> {
-    let (_, sat) =
-        model::transmit_state_from_pseudorange(ctx.store, prn, ctx.t_rx, tx.pseudorange_m)?;
+fn predict(f: &VectorFilter, tx: &TransmitTime, ctx: &Ctx) -> Prediction {
+    let sat = &tx.sat;
     let rx = model::ReceiverPoint::new(f.position());
-    let pr = model::predict_pseudorange(&sat, &rx, f.clock_bias_m(), &ctx.atmosphere, ctx.t_rx);
+    let pr = model::predict_pseudorange(sat, &rx, f.clock_bias_m(), &ctx.atmosphere, ctx.t_rx);
     let rate = model::predict_range_rate(
-        &sat,
+        sat,
         &pr.geometry,
         &rx.position,
         &f.velocity(),
         f.clock_drift_m_s(),
     );
-    Some(Prediction {
+    Prediction {
         pseudorange_m: pr.pseudorange_m,
         rate_m_s: rate.range_rate_m_s,
         los: Vector::from_vec(pr.geometry.los),
-    })
+    }
 }
 
 /// The code and rate updates of one steered channel from this block's integrations.
@@ -304,7 +312,7 @@ fn update_channel(
     f: &mut VectorFilter,
     slot: &Slot,
     ctx: &Ctx,
-    tx: TransmitTime,
+    tx: &TransmitTime,
     stats: &mut InnovationStats,
 ) {
     let (mut dll, mut dll_var, mut fll, mut fll_var, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
@@ -327,9 +335,7 @@ fn update_channel(
         return;
     }
     let nf = n as f64;
-    let Some(p) = predict(f, slot.prn(), &tx, ctx) else {
-        return;
-    };
+    let p = predict(f, tx, ctx);
     let code = Innovation::code(
         tx.pseudorange_m - CHIP_M * dll / nf - p.pseudorange_m,
         CHIP_M * CHIP_M * dll_var / (nf * nf),
@@ -338,9 +344,7 @@ fn update_channel(
     let o = f.update(&code);
     record(stats, o);
     // The rate prediction after the code update (linear rows: only the state moved).
-    let Some(p) = predict(f, slot.prn(), &tx, ctx) else {
-        return;
-    };
+    let p = predict(f, tx, ctx);
     let rate_meas = -L1_WAVELENGTH_M * (f_nco + fll) / nf;
     let rate = Innovation::rate(
         rate_meas - p.rate_m_s,

@@ -232,8 +232,8 @@ pub struct TrackingChannel {
     lock_losses: u32,
     reacquisitions: u32,
     coasted_ms: u64,
-    /// Consecutive passing signal-present windows while coasting.
-    coast_present: u32,
+    /// The signal-present test a coasting channel resumes on (`lost_windows` in a row).
+    coast_resume: Hysteresis,
     reacq_buf: Vec<Complex32>,
     reacq_start: Option<(SampleIndex, f64)>,
     reacq_wait_ms: u64,
@@ -303,7 +303,7 @@ impl TrackingChannel {
             lock_losses: 0,
             reacquisitions: 0,
             coasted_ms: 0,
-            coast_present: 0,
+            coast_resume: Hysteresis::new(cfg.lost_windows, 1, false),
             reacq_buf: Vec::new(),
             reacq_start: None,
             reacq_wait_ms: 0,
@@ -640,9 +640,9 @@ impl TrackingChannel {
                 if self.state == ChannelState::Coasting {
                     // Resume only on `lost_windows` passing windows in a row: noise alone
                     // passes one 100 ms window now and then.
-                    self.coast_present = if present { self.coast_present + 1 } else { 0 };
-                    self.code_lock
-                        .update(present && self.coast_present >= self.cfg.lost_windows);
+                    if self.coast_resume.update(present) {
+                        self.code_lock.set(true);
+                    }
                 } else if !self.vector_lock_test() {
                     self.code_lock.update(present);
                 }
@@ -1094,7 +1094,7 @@ impl TrackingChannel {
     /// commands; no bits and no C/N0 until the signal is present again.
     fn enter_coasting(&mut self) {
         self.lock_losses += 1;
-        self.coast_present = 0;
+        self.coast_resume = Hysteresis::new(self.cfg.lost_windows, 1, false);
         self.set_phase(ChannelState::Coasting);
         self.phase_lock.set(false);
         self.bit_start = None;
