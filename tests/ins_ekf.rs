@@ -14,8 +14,7 @@
 //! stderr).
 
 use gnssrx::deep::{
-    nav_error, Ekf, EkfConfig, EkfInit, InitialUncertainty, LooseFix, OscillatorConfig,
-    SatMeasurement,
+    nav_error, Ekf, EkfConfig, EkfInit, InitialUncertainty, LooseFix, Oscillator, SatMeasurement,
 };
 use gnssrx::frames::{enu_rotation, rotate_earth, Body, Ecef, Lla, Position, Rotation, Vector};
 use gnssrx::inertial::imu::{ImuErrorConfig, ImuErrorModel, ImuGrade, ImuSample};
@@ -466,7 +465,7 @@ fn light_time(sat: &Sat, t_s: f64, rx: &Vector3<f64>) -> (f64, f64) {
 /// The receiver clock (bias m, drift m/s) at every truth row: the two-state TCXO model the
 /// filter assumes, seeded.
 fn receiver_clock(rows: usize) -> Vec<(f64, f64)> {
-    let q = OscillatorConfig::default().process_noise(DT_S);
+    let q = Oscillator::default().process_noise(DT_S);
     let l = q.cholesky().expect("positive-definite clock noise").l();
     let mut rng = ChaCha8Rng::seed_from_u64(99);
     let (mut b, mut d) = (CLOCK0_M, DRIFT0_M_S);

@@ -12,6 +12,9 @@ use std::path::{Path, PathBuf};
 
 /// Attitude RMS after alignment, automotive IMU, deg.
 const MAX_ATTITUDE_RMS_DEG: f64 = 0.5;
+/// Fraction of the epochs whose NEES (position, velocity, attitude) lies inside the 95 %
+/// chi-square(9) bounds (issue 13: at least 90 %).
+const MIN_NEES_IN_BOUNDS: f64 = 0.9;
 /// Run length, s (the first fix with `--nav` comes within ~8 s).
 const DURATION_S: f64 = 26.0;
 
@@ -62,7 +65,8 @@ fn f(v: &Value, path: &[&str]) -> f64 {
 }
 
 /// Loose and tight: position RMS no worse than scalar's raw fixes on the same file;
-/// roll/pitch/yaw RMS <= 0.5 deg; the NEES mean reported.
+/// roll/pitch/yaw RMS <= 0.5 deg; NEES inside its 95 % bounds at >= 90 % of the epochs and
+/// no measurement rejected by the NIS gate.
 #[test]
 fn loose_and_tight_beat_scalar_on_drive() {
     let sim = tmp("ins_drive");
@@ -84,6 +88,17 @@ fn loose_and_tight_beat_scalar_on_drive() {
             "{mode}: {att:?}"
         );
         assert!(f(&s["ins"], &["epochs_updated"]) > 100.0);
+        let in_bounds = f(st, &["nees_in_bounds_fraction"]);
+        assert!(
+            in_bounds >= MIN_NEES_IN_BOUNDS,
+            "{mode}: NEES in its 95 % bounds at {in_bounds} of the epochs (mean {nees})"
+        );
+        assert_eq!(
+            s["ins"]["gate"]["rejected"].as_u64(),
+            Some(0),
+            "{mode}: a consistent filter rejects nothing here: {}",
+            s["ins"]["gate"]
+        );
         assert!(sim.join(format!("rx_{mode}/nav.csv")).exists());
     }
 }

@@ -17,8 +17,9 @@ use crate::cli::solve::{
 use crate::cli::source_args::SourceArgs;
 use crate::cli::tracking_args::TrackingArgs;
 use crate::cli::{print_json, CliError, Outcome};
-use crate::deep::ekf::{nav_error, nav_nees};
-use crate::deep::vector::{Dynamics, Oscillator, VectorConfig};
+use crate::deep::ekf::{nav_error, nav_nees, GYRO_GAIN};
+use crate::deep::vector::{Dynamics, VectorConfig};
+use crate::deep::Oscillator;
 use crate::frames::{Body, Ned, Rotation};
 use crate::frames::{Ecef, Position, Vector};
 use crate::inertial::imu::ImuGrade;
@@ -97,11 +98,21 @@ pub enum ImuGradeArg {
     Navigation,
 }
 
-/// The receiver oscillator of the vector filter's clock model.
+/// The receiver oscillator of the filters' clock model (Brown & Hwang Table 9.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum OscillatorArg {
     Tcxo,
     Ocxo,
+}
+
+impl OscillatorArg {
+    /// The model.
+    pub fn oscillator(self) -> Oscillator {
+        match self {
+            OscillatorArg::Tcxo => Oscillator::TCXO,
+            OscillatorArg::Ocxo => Oscillator::OCXO,
+        }
+    }
 }
 
 #[derive(Args, Debug, Clone)]
@@ -120,7 +131,7 @@ pub struct ProcessArgs {
     /// Vector mode: the receiver's dynamics (the filter's acceleration noise).
     #[arg(long, value_enum, default_value = "vehicle")]
     pub dynamics: DynamicsArg,
-    /// Vector mode: the receiver's oscillator (the filter's clock noise).
+    /// Vector, loose and tight modes: the receiver's oscillator (the filters' clock noise).
     #[arg(long, value_enum, default_value = "tcxo")]
     pub oscillator: OscillatorArg,
     #[command(flatten)]
@@ -684,6 +695,7 @@ fn ins_config(args: &ProcessArgs) -> Result<Option<InsConfig>, CliError> {
         errors: grade.errors(),
         mounting,
         heading_rad: args.imu_heading_deg.map(f64::to_radians),
+        oscillator: args.oscillator.oscillator(),
         nav_rate_hz: args.nav_rate_hz,
     }))
 }
@@ -800,7 +812,7 @@ impl NavOutput {
         for x in sa {
             line += &format!(",{:.5}", x.to_degrees());
         }
-        for x in &s.sigma[9..] {
+        for x in &s.sigma[9..GYRO_GAIN] {
             line += &format!(",{x:.4e}");
         }
         writeln!(self.file, "{line}")?;
@@ -936,10 +948,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
                 DynamicsArg::Vehicle => Dynamics::Vehicle,
                 DynamicsArg::Aircraft => Dynamics::Aircraft,
             },
-            oscillator: match args.oscillator {
-                OscillatorArg::Tcxo => Oscillator::TCXO,
-                OscillatorArg::Ocxo => Oscillator::OCXO,
-            },
+            oscillator: args.oscillator.oscillator(),
             ..VectorConfig::default()
         },
         tracking: args

@@ -24,7 +24,10 @@
 //!
 //! where `u` is the unit line of sight from the antenna to the satellite, `range^`, `rate^`
 //! the predicted geometric range and range rate (Sagnac-corrected, computed in one place,
-//! [`predicted_range`], the shared measurement model), `b`, `d` the receiver clock bias and drift. Each block is gated on its
+//! [`predicted_range`], the shared measurement model), `b`, `d` the receiver clock bias and drift.
+//! A Doppler carries the oscillator's white frequency noise over its averaging time, common to
+//! every satellite of the epoch: the drift's variance is opened by it before the range rates
+//! ([`crate::deep::ekf::EkfConfig::frequency_averaging_s`]). Each block is gated on its
 //! normalised innovation squared: a fix on chi-square(3), each pseudorange and range rate on
 //! chi-square(1), at [`crate::deep::ekf::EkfConfig::gate_p_false_alarm`].
 //!
@@ -222,6 +225,9 @@ impl Ekf {
             }
         }
         self.propagate_covariance();
+        if sats.iter().any(|m| m.range_rate_m_s.is_some()) {
+            self.open_drift_for_doppler();
+        }
         let (ra, va, cl, cwl) = self.antenna();
         let skew_cl = skew(&cl);
         let skew_cwl = skew(&cwl);

@@ -1,4 +1,4 @@
-//! The error-state GNSS/INS extended Kalman filter in the ECEF frame: 17 states, propagated
+//! The error-state GNSS/INS extended Kalman filter in the ECEF frame: 35 states, propagated
 //! with the strapdown at the IMU rate, corrected in closed loop.
 //!
 //! Inputs: an [`EkfConfig`] (IMU error model [`ImuErrorConfig`], oscillator h-coefficients,
@@ -13,11 +13,16 @@
 //! metres (c * dt) and drift in m/s (c * dt/dt).
 //!
 //! # States (indices [`POS`], [`VEL`], [`ATT`], [`ACCEL_BIAS`], [`GYRO_BIAS`], [`CLOCK_BIAS`],
-//! [`CLOCK_DRIFT`])
+//! [`CLOCK_DRIFT`], [`GYRO_GAIN`], [`ACCEL_GAIN`])
 //! Every inertial error is *estimate minus truth*: position `dr = r^ - r`, velocity
 //! `dv = v^ - v` (ECEF), attitude `dpsi` with `C^_b^e = (I + [dpsi x]) C_b^e` (small angle,
 //! resolved in ECEF), accelerometer and gyro bias errors `db = b^ - b`. The two clock states are
-//! totals, not errors: receiver clock bias (m) and drift (m/s).
+//! totals, not errors: receiver clock bias (m) and drift (m/s). The gain errors are the
+//! sensors' scale-factor and misalignment matrices `M` of [`crate::inertial::imu`]
+//! (`measured = (I + M) true + b`), nine entries per triad in row-major order, `dM = M^ - M`:
+//! an automotive MEMS gyro with 2 mrad of cross-coupling turns a 0.3 rad/s turn into 0.6
+//! mrad/s of roll and pitch rate, more than its bias, and a filter without these states is
+//! confident of an attitude its sensors do not give.
 //!
 //! # System model (Groves 2nd ed. sec. 14.2.3, eqs. 14.48-14.50, with the sign conventions
 //! above)
@@ -25,9 +30,12 @@
 //! - `d(dv)/dt = -[(C^ f^) x] dpsi - 2 Omega_ie dv + G dr - C^ db_a`, with the gravitation
 //!   gradient of a point mass `G = mu/|r|^3 (3 u u^T - I)` (Groves keeps its vertical part
 //!   `2 g / r_eS u u^T`; the horizontal part adds the Schuler terms);
-//! - `d(dpsi)/dt = -Omega_ie dpsi - C^ db_g`;
+//! - `d(dpsi)/dt = -Omega_ie dpsi - C^ db_g - C^ dM_g w`, with `w` the body angular rate;
+//! - the velocity equation also gains `- C^ dM_a f` (`f` the body specific force);
 //! - biases: first-order Gauss-Markov, `d(db)/dt = -db / tau + w` with `tau` the configured
 //!   correlation time and steady-state sigma the bias instability;
+//! - gain errors: random constants (initial sigma: the scale factor on the diagonal, the
+//!   misalignment off it);
 //! - clock: `d(bias)/dt = drift`, both driven by the oscillator noise.
 //!
 //! The transition matrix is `Phi = I + F T + (F T)^2 / 2` over the covariance interval `T` (one
@@ -42,12 +50,13 @@
 //! `Q22 = c^2 S_g T`.
 //!
 //! # Closed loop (Groves sec. 14.1.1)
-//! Every IMU sample is corrected with the current bias estimates before the strapdown; after
+//! Every IMU sample is corrected with the current bias and gain estimates before the strapdown
+//! (`(I - M^) (measured - b^ dt)`, first order in `M`); after
 //! each measurement update the position, velocity and attitude errors are removed from the
-//! strapdown state ([`Strapdown::set_state`]), the bias errors from the bias estimates, and the
-//! fifteen inertial error states are reset to zero (the covariance is kept).
+//! strapdown state ([`Strapdown::set_state`]), the bias and gain errors from their estimates,
+//! and every inertial error state is reset to zero (the covariance is kept).
 //!
-//! The per-sample path allocates nothing: fixed-size nalgebra matrices (`SMatrix<f64, 17, 17>`).
+//! The per-sample path allocates nothing: fixed-size nalgebra matrices (`SMatrix<f64, 35, 35>`).
 //!
 //! References: P. D. Groves, *Principles of GNSS, Inertial, and Multisensor Integrated
 //! Navigation Systems*, 2nd ed., Artech House 2013, ch. 14; R. G. Brown, P. Y. C. Hwang,
@@ -55,15 +64,15 @@
 //! and Table 9.1 (oscillator h-coefficients); Y. Bar-Shalom, X. R. Li, T. Kirubarajan,
 //! *Estimation with Applications to Tracking and Navigation*, Wiley 2001, sec. 5.4 (NIS, NEES).
 
+pub use super::oscillator::Oscillator;
 use crate::frames::{Position, Rotation, Vector, GM_EARTH_M3_S2, OMEGA_EARTH_RAD_S};
 use crate::inertial::imu::{ImuErrorConfig, ImuSample};
 use crate::inertial::strapdown::{NavState, Strapdown};
-use crate::units::SPEED_OF_LIGHT_M_S;
-use nalgebra::{Matrix2, Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Number of filter states.
-pub const N_STATES: usize = 17;
+pub const N_STATES: usize = 35;
 /// The filter state vector.
 pub type StateVector = SVector<f64, N_STATES>;
 /// The filter covariance.
@@ -83,6 +92,10 @@ pub const GYRO_BIAS: usize = 12;
 pub const CLOCK_BIAS: usize = 15;
 /// Index of the receiver clock drift (m/s).
 pub const CLOCK_DRIFT: usize = 16;
+/// First index of the gyro gain error `dM_g` (9 states, row-major, dimensionless).
+pub const GYRO_GAIN: usize = 17;
+/// First index of the accelerometer gain error `dM_a` (9 states, row-major, dimensionless).
+pub const ACCEL_GAIN: usize = 26;
 
 /// Names of the states, in index order (with units), for reports.
 pub const STATE_NAMES: [&str; N_STATES] = [
@@ -103,48 +116,33 @@ pub const STATE_NAMES: [&str; N_STATES] = [
     "gyro_bias_z_rad_s",
     "clock_bias_m",
     "clock_drift_m_s",
+    "gyro_gain_xx",
+    "gyro_gain_xy",
+    "gyro_gain_xz",
+    "gyro_gain_yx",
+    "gyro_gain_yy",
+    "gyro_gain_yz",
+    "gyro_gain_zx",
+    "gyro_gain_zy",
+    "gyro_gain_zz",
+    "accel_gain_xx",
+    "accel_gain_xy",
+    "accel_gain_xz",
+    "accel_gain_yx",
+    "accel_gain_yy",
+    "accel_gain_yz",
+    "accel_gain_zx",
+    "accel_gain_zy",
+    "accel_gain_zz",
 ];
 
 /// Standard gravity for converting micro-g, m/s^2.
 const G0_M_S2: f64 = 9.806_65;
 /// Seconds per hour.
 const S_PER_H: f64 = 3600.0;
-
-/// Receiver oscillator as power-law coefficients of the one-sided fractional-frequency
-/// spectrum (Brown & Hwang 4th ed. sec. 9.3). Default: the temperature-compensated crystal of
-/// Brown & Hwang Table 9.1 (h0 = 2e-19 s, h_-2 = 2e-20 1/s), the simulator's TCXO preset.
-/// Flicker noise (h_-1) has no two-state representation and is left out, as in Brown & Hwang.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OscillatorConfig {
-    /// White frequency noise, s (1/Hz).
-    pub h0: f64,
-    /// Random-walk frequency noise, 1/s (Hz).
-    pub h_minus2: f64,
-}
-
-impl Default for OscillatorConfig {
-    fn default() -> Self {
-        OscillatorConfig {
-            h0: 2e-19,
-            h_minus2: 2e-20,
-        }
-    }
-}
-
-impl OscillatorConfig {
-    /// Discrete process noise of [clock bias m, clock drift m/s] over `dt_s` (Brown & Hwang
-    /// eq. 9.3.9, scaled by c^2), m^2, m^2/s, m^2/s^2.
-    pub fn process_noise(&self, dt_s: f64) -> Matrix2<f64> {
-        let c2 = SPEED_OF_LIGHT_M_S * SPEED_OF_LIGHT_M_S;
-        let sf = self.h0 / 2.0;
-        let sg = 2.0 * std::f64::consts::PI.powi(2) * self.h_minus2;
-        let q11 = c2 * (sf * dt_s + sg * dt_s.powi(3) / 3.0);
-        let q12 = c2 * sg * dt_s * dt_s / 2.0;
-        let q22 = c2 * sg * dt_s;
-        Matrix2::new(q11, q12, q12, q22)
-    }
-}
+/// Floor of a gain-error variance (1 ppm squared): keeps the covariance positive definite for
+/// an ideal IMU model.
+const GAIN_VAR_FLOOR: f64 = 1e-12;
 
 /// Filter settings. Defaults: the IMU model must be given; TCXO oscillator, no lever arm, a
 /// NIS gate with a false-alarm probability of 1e-4, covariance propagated every IMU sample.
@@ -155,7 +153,7 @@ pub struct EkfConfig {
     /// biases for the initial bias uncertainty).
     pub imu: ImuErrorConfig,
     /// The receiver oscillator.
-    pub oscillator: OscillatorConfig,
+    pub oscillator: Oscillator,
     /// Position of the antenna phase centre relative to the IMU, body axes (x fwd, y right,
     /// z down), m.
     pub lever_arm_body_m: [f64; 3],
@@ -164,6 +162,11 @@ pub struct EkfConfig {
     pub gate_p_false_alarm: f64,
     /// Propagate the covariance every this many IMU samples (1 = every sample).
     pub covariance_interval_samples: usize,
+    /// Averaging time of the receiver's Doppler measurements, s: the oscillator's white
+    /// frequency noise over it ([`Oscillator::white_frequency_variance_m2_s2`]) is common to
+    /// every range rate of an epoch and is added to the drift's variance before they update
+    /// it. Default 1/60 s: a PLL of 15 Hz noise bandwidth averages over about `1 / (4 Bn)`.
+    pub frequency_averaging_s: f64,
 }
 
 impl EkfConfig {
@@ -171,10 +174,11 @@ impl EkfConfig {
     pub fn new(imu: ImuErrorConfig) -> EkfConfig {
         EkfConfig {
             imu,
-            oscillator: OscillatorConfig::default(),
+            oscillator: Oscillator::default(),
             lever_arm_body_m: [0.0; 3],
             gate_p_false_alarm: 1e-4,
             covariance_interval_samples: 1,
+            frequency_averaging_s: 1.0 / 60.0,
         }
     }
 
@@ -184,17 +188,12 @@ impl EkfConfig {
             field: "imu",
             reason: e.to_string(),
         })?;
-        for (field, x) in [
-            ("oscillator.h0", self.oscillator.h0),
-            ("oscillator.h_minus2", self.oscillator.h_minus2),
-        ] {
-            if !(x.is_finite() && x >= 0.0) {
-                return Err(EkfError::InvalidConfig {
-                    field,
-                    reason: format!("expected a finite value >= 0, got {x}"),
-                });
-            }
-        }
+        self.oscillator
+            .validate()
+            .map_err(|(field, x)| EkfError::InvalidConfig {
+                field,
+                reason: format!("expected a finite value >= 0, got {x}"),
+            })?;
         if !self.lever_arm_body_m.iter().all(|x| x.is_finite()) {
             return Err(EkfError::InvalidConfig {
                 field: "lever_arm_body_m",
@@ -206,6 +205,13 @@ impl EkfConfig {
             return Err(EkfError::InvalidConfig {
                 field: "gate_p_false_alarm",
                 reason: format!("expected a probability in (0, 1), got {p}"),
+            });
+        }
+        let t = self.frequency_averaging_s;
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(EkfError::InvalidConfig {
+                field: "frequency_averaging_s",
+                reason: format!("expected a finite time >= 0 s, got {t}"),
             });
         }
         if self.covariance_interval_samples == 0 {
@@ -300,10 +306,14 @@ pub struct Ekf {
     p: Covariance,
     accel_bias_m_s2: Vector3<f64>,
     gyro_bias_rad_s: Vector3<f64>,
+    /// Gain-error estimates `M^` of the gyro and accelerometer triads.
+    gyro_gain: Matrix3<f64>,
+    accel_gain: Matrix3<f64>,
     /// Corrected angular rate of the last sample, body axes, rad/s (lever-arm velocity).
     last_rate_rad_s: Vector3<f64>,
     pending_dt_s: f64,
     pending_dv_m_s: Vector3<f64>,
+    pending_dtheta_rad: Vector3<f64>,
     pending_samples: usize,
     gate_1dof: f64,
     gate_3dof: f64,
@@ -377,6 +387,23 @@ impl Ekf {
             p[(ACCEL_BIAS + i, ACCEL_BIAS + i)] = (accel_b0.powi(2) + accel_bi.powi(2)).max(1e-12);
             p[(GYRO_BIAS + i, GYRO_BIAS + i)] = (gyro_b0.powi(2) + gyro_bi.powi(2)).max(1e-16);
         }
+        for r in 0..3 {
+            for c in 0..3 {
+                let (g, a) = if r == c {
+                    (
+                        imu.gyro_scale_factor_ppm * 1e-6,
+                        imu.accel_scale_factor_ppm * 1e-6,
+                    )
+                } else {
+                    (
+                        imu.gyro_misalignment_mrad * 1e-3,
+                        imu.accel_misalignment_mrad * 1e-3,
+                    )
+                };
+                p[(GYRO_GAIN + 3 * r + c, GYRO_GAIN + 3 * r + c)] = (g * g).max(GAIN_VAR_FLOOR);
+                p[(ACCEL_GAIN + 3 * r + c, ACCEL_GAIN + 3 * r + c)] = (a * a).max(GAIN_VAR_FLOOR);
+            }
+        }
         let lla = n.position.to_lla();
         let enu = crate::frames::enu_rotation(&lla);
         let c_n_e = Matrix3::from_columns(&[
@@ -400,9 +427,12 @@ impl Ekf {
             p,
             accel_bias_m_s2: Vector3::zeros(),
             gyro_bias_rad_s: Vector3::zeros(),
+            gyro_gain: Matrix3::zeros(),
+            accel_gain: Matrix3::zeros(),
             last_rate_rad_s: Vector3::zeros(),
             pending_dt_s: 0.0,
             pending_dv_m_s: Vector3::zeros(),
+            pending_dtheta_rad: Vector3::zeros(),
             pending_samples: 0,
             gate_1dof: crate::special::chi2_inverse_survival(cfg.gate_p_false_alarm, 1.0),
             gate_3dof: crate::special::chi2_inverse_survival(cfg.gate_p_false_alarm, 3.0),
@@ -432,7 +462,9 @@ impl Ekf {
         check_finite("imu.delta_velocity_m_s", &s.delta_velocity_m_s)?;
         check_finite("imu.delta_angle_rad", &s.delta_angle_rad)?;
         let dv = Vector3::from(s.delta_velocity_m_s) - self.accel_bias_m_s2 * s.dt_s;
+        let dv = dv - self.accel_gain * dv;
         let dtheta = Vector3::from(s.delta_angle_rad) - self.gyro_bias_rad_s * s.dt_s;
+        let dtheta = dtheta - self.gyro_gain * dtheta;
         self.ins.update(&ImuSample {
             t_s: s.t_s,
             dt_s: s.dt_s,
@@ -442,6 +474,7 @@ impl Ekf {
         self.last_rate_rad_s = dtheta / s.dt_s;
         self.pending_dt_s += s.dt_s;
         self.pending_dv_m_s += dv;
+        self.pending_dtheta_rad += dtheta;
         self.pending_samples += 1;
         if self.pending_samples >= self.cfg.covariance_interval_samples {
             self.propagate_covariance();
@@ -457,7 +490,9 @@ impl Ekf {
         }
         let nav = *self.ins.state();
         let c = nav.attitude.matrix();
-        let f_e = c * (self.pending_dv_m_s / t);
+        let f_b = self.pending_dv_m_s / t;
+        let w_b = self.pending_dtheta_rad / t;
+        let f_e = c * f_b;
         let r = nav.position.xyz_m;
         let rn = r.norm();
         let u = r / rn;
@@ -476,6 +511,16 @@ impl Ekf {
         f.fixed_view_mut::<3, 3>(VEL, ACCEL_BIAS).copy_from(&(-c));
         f.fixed_view_mut::<3, 3>(ATT, ATT).copy_from(&(-omega));
         f.fixed_view_mut::<3, 3>(ATT, GYRO_BIAS).copy_from(&(-c));
+        // d(M w)/dM_rc = w_c along body axis r.
+        for r in 0..3 {
+            for k in 0..3 {
+                let (cg, ca) = (-c.column(r) * w_b[k], -c.column(r) * f_b[k]);
+                f.fixed_view_mut::<3, 1>(ATT, GYRO_GAIN + 3 * r + k)
+                    .copy_from(&cg);
+                f.fixed_view_mut::<3, 1>(VEL, ACCEL_GAIN + 3 * r + k)
+                    .copy_from(&ca);
+            }
+        }
         for i in 0..3 {
             f[(ACCEL_BIAS + i, ACCEL_BIAS + i)] = -1.0 / imu.accel_bias_corr_time_s;
             f[(GYRO_BIAS + i, GYRO_BIAS + i)] = -1.0 / imu.gyro_bias_corr_time_s;
@@ -501,6 +546,7 @@ impl Ekf {
         self.p = 0.5 * (self.p + self.p.transpose());
         self.pending_dt_s = 0.0;
         self.pending_dv_m_s = Vector3::zeros();
+        self.pending_dtheta_rad = Vector3::zeros();
         self.pending_samples = 0;
     }
 
@@ -550,8 +596,15 @@ impl Ekf {
         self.ins.set_state(nav);
         self.accel_bias_m_s2 -= self.x.fixed_rows::<3>(ACCEL_BIAS);
         self.gyro_bias_rad_s -= self.x.fixed_rows::<3>(GYRO_BIAS);
-        // The fifteen inertial error states (indices 0..CLOCK_BIAS); the clock states are totals.
+        for r in 0..3 {
+            for k in 0..3 {
+                self.gyro_gain[(r, k)] -= self.x[GYRO_GAIN + 3 * r + k];
+                self.accel_gain[(r, k)] -= self.x[ACCEL_GAIN + 3 * r + k];
+            }
+        }
+        // Every inertial error state; the clock states are totals.
         self.x.fixed_rows_mut::<CLOCK_BIAS>(POS).fill(0.0);
+        self.x.fixed_rows_mut::<18>(GYRO_GAIN).fill(0.0);
     }
 
     pub(crate) fn gate_1dof(&self) -> f64 {
@@ -581,6 +634,21 @@ impl Ekf {
     /// 1-sigma of each state, in [`STATE_NAMES`] order.
     pub fn sigmas(&self) -> [f64; N_STATES] {
         std::array::from_fn(|i| self.p[(i, i)].max(0.0).sqrt())
+    }
+
+    /// Gain-error estimates (scale factor on the diagonal, misalignment off it) of the gyro and
+    /// accelerometer triads.
+    pub fn gain_errors(&self) -> (Matrix3<f64>, Matrix3<f64>) {
+        (self.gyro_gain, self.accel_gain)
+    }
+
+    /// Add the oscillator's white frequency noise over the Doppler averaging time to the
+    /// drift's variance (before the range rates of an epoch update it).
+    pub(crate) fn open_drift_for_doppler(&mut self) {
+        self.p[(CLOCK_DRIFT, CLOCK_DRIFT)] += self
+            .cfg
+            .oscillator
+            .white_frequency_variance_m2_s2(self.cfg.frequency_averaging_s);
     }
 
     /// Receiver clock bias (m) and drift (m/s).
@@ -659,17 +727,6 @@ mod tests {
     use super::*;
     use crate::frames::Lla;
     use crate::inertial::imu::ImuGrade;
-
-    /// The oscillator Q over 1 s matches Brown & Hwang's closed form for the TCXO.
-    #[test]
-    fn oscillator_noise_tcxo() {
-        let q = OscillatorConfig::default().process_noise(1.0);
-        let c2 = SPEED_OF_LIGHT_M_S.powi(2);
-        let sg = 2.0 * std::f64::consts::PI.powi(2) * 2e-20;
-        assert!((q[(0, 0)] / (c2 * (1e-19 + sg / 3.0)) - 1.0).abs() < 1e-12);
-        assert!((q[(1, 1)] / (c2 * sg) - 1.0).abs() < 1e-12);
-        assert_eq!(q[(0, 1)], q[(1, 0)]);
-    }
 
     /// The attitude uncertainty grows by ARW^2 T; a stationary bias error in velocity follows.
     #[test]

@@ -12,10 +12,12 @@
 
 pub mod coupling;
 pub mod ekf;
+pub mod oscillator;
 pub mod vector;
 
 pub use coupling::{LooseFix, SatMeasurement, UpdateSummary};
 pub use ekf::{
     nav_error, nav_nees, Ekf, EkfConfig, EkfError, EkfInit, EkfSnapshot, GateCounts,
-    InitialUncertainty, OscillatorConfig,
+    InitialUncertainty,
 };
+pub use oscillator::Oscillator;

@@ -22,8 +22,8 @@
 //! `d` ([`Oscillator`]). Measurements are scalar and processed one at a time (the channels'
 //! noise is independent), each gated on its NIS against [`VectorConfig::nis_gate`].
 
+pub use super::oscillator::Oscillator;
 use crate::frames::{Ecef, Position, Vector};
-use crate::units::SPEED_OF_LIGHT_M_S;
 use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::Serialize;
 
@@ -69,36 +69,6 @@ impl Dynamics {
             Dynamics::Vehicle => "vehicle",
             Dynamics::Aircraft => "aircraft",
         }
-    }
-}
-
-/// The receiver oscillator's power-law coefficients (fractional frequency PSD
-/// `S_y(f) = h0 + h-2 / f^2`; flicker noise is folded into these).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Oscillator {
-    pub h0: f64,
-    pub h_2: f64,
-}
-
-impl Oscillator {
-    /// A temperature-compensated crystal (Brown & Hwang Table 9.1: h0 2e-19, h-2 2e-20).
-    pub const TCXO: Oscillator = Oscillator {
-        h0: 2e-19,
-        h_2: 2e-20,
-    };
-    /// An oven-controlled crystal (Brown & Hwang Table 9.1: h0 2e-25, h-2 6e-25).
-    pub const OCXO: Oscillator = Oscillator {
-        h0: 2e-25,
-        h_2: 6e-25,
-    };
-
-    /// `(S_f, S_g)`: the clock bias and drift noise PSDs, m^2/s and m^2/s^3.
-    pub fn psd(&self) -> (f64, f64) {
-        let c2 = SPEED_OF_LIGHT_M_S * SPEED_OF_LIGHT_M_S;
-        (
-            c2 * self.h0 / 2.0,
-            c2 * 2.0 * std::f64::consts::PI.powi(2) * self.h_2,
-        )
     }
 }
 
@@ -155,18 +125,9 @@ impl VectorConfig {
             }
         };
         check("nis_gate", self.nis_gate > 0.0, "> 0", self.nis_gate)?;
-        check(
-            "oscillator.h0",
-            self.oscillator.h0 >= 0.0,
-            ">= 0",
-            self.oscillator.h0,
-        )?;
-        check(
-            "oscillator.h_2",
-            self.oscillator.h_2 >= 0.0,
-            ">= 0",
-            self.oscillator.h_2,
-        )?;
+        if let Err((field, x)) = self.oscillator.validate() {
+            check(field, false, "a finite value >= 0", x)?;
+        }
         check(
             "code_floor_m2",
             self.code_floor_m2 >= 0.0,

@@ -556,6 +556,82 @@ pub fn heading_from_velocity(
     })
 }
 
+/// The result of [`in_motion`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionAlignment {
+    /// Body -> local NED (`C_b^n`).
+    pub attitude_ned: Rotation<Body, Ned>,
+    /// (roll, pitch, yaw), rad.
+    pub euler_rad: [f64; 3],
+    /// 1-sigma of (roll, pitch, yaw), rad.
+    pub sigma_rad: [f64; 3],
+}
+
+/// In-motion alignment by TRIAD (M. D. Shuster, S. D. Oh, "Three-axis attitude determination
+/// from vector observations", J. Guidance Control 4 (1981)): the body axes from two vector
+/// pairs, the specific force (primary: the accelerometers' mean over a window, rotated into
+/// the body axes at its end, against the one the GNSS velocity change gives, `a - g + 2 W x
+/// v` in NED) and the velocity direction (secondary: along body x, no sideslip or angle of
+/// attack, against the GNSS velocity in NED). Returns `C_b^n`, (roll, pitch, yaw) and their
+/// 1-sigma: tilt `sigma_f / |f|`, yaw from the velocity sigma over the speed and
+/// `sideslip_sigma_rad` (a road vehicle in a turn slips by a degree or two).
+pub fn in_motion(
+    specific_force_body_m_s2: &Vector3<f64>,
+    specific_force_ned_m_s2: &Vector3<f64>,
+    velocity_ned_m_s: &Vector3<f64>,
+    sigma_specific_force_m_s2: f64,
+    sigma_velocity_m_s: f64,
+    sideslip_sigma_rad: f64,
+    cfg: &AlignConfig,
+) -> Result<MotionAlignment, AlignError> {
+    let all = [
+        specific_force_body_m_s2.as_slice(),
+        specific_force_ned_m_s2.as_slice(),
+        velocity_ned_m_s.as_slice(),
+        &[
+            sigma_specific_force_m_s2,
+            sigma_velocity_m_s,
+            sideslip_sigma_rad,
+        ],
+    ]
+    .concat();
+    if !all.iter().all(|x| x.is_finite()) {
+        return Err(AlignError::BadHeadingInput {
+            field: "in_motion",
+            reason: format!("expected finite vectors and sigmas, got {all:?}"),
+        });
+    }
+    let speed_m_s = velocity_ned_m_s.norm();
+    if speed_m_s < cfg.min_gnss_speed_m_s {
+        return Err(AlignError::HeadingRefused(HeadingRefusal::TooSlow {
+            speed_m_s,
+            min_speed_m_s: cfg.min_gnss_speed_m_s,
+        }));
+    }
+    let fb = specific_force_body_m_s2;
+    let fn_ = specific_force_ned_m_s2;
+    let triad = |a: &Vector3<f64>, b: &Vector3<f64>| -> Option<nalgebra::Matrix3<f64>> {
+        let t1 = a.try_normalize(1e-9)?;
+        let t2 = a.cross(b).try_normalize(1e-9)?;
+        Some(nalgebra::Matrix3::from_columns(&[t1, t2, t1.cross(&t2)]))
+    };
+    let (Some(mb), Some(mn)) = (triad(fb, &Vector3::x()), triad(fn_, velocity_ned_m_s)) else {
+        return Err(AlignError::BadHeadingInput {
+            field: "in_motion",
+            reason: "the specific force is zero or parallel to the velocity".into(),
+        });
+    };
+    let c = Rotation::<Body, Ned>::from_matrix_orthonormal(&(mn * mb.transpose()));
+    let (r, p, y) = c.to_euler_rad();
+    let tilt = sigma_specific_force_m_s2 / fn_.norm().max(1e-3);
+    let yaw = ((sigma_velocity_m_s / speed_m_s).powi(2) + sideslip_sigma_rad.powi(2)).sqrt();
+    Ok(MotionAlignment {
+        attitude_ned: c,
+        euler_rad: [r, p, y],
+        sigma_rad: [tilt, tilt, yaw.max(tilt)],
+    })
+}
+
 /// Align from a static window at `lla`: levelling, then the heading from `heading`.
 pub fn align(
     window: &[ImuSample],
@@ -678,5 +754,39 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("velocity_m_s"), "{e}");
+    }
+
+    /// TRIAD recovers a banked, pitched, yawed attitude from its own specific force and
+    /// velocity (velocity along body x).
+    #[test]
+    fn in_motion_recovers_the_attitude() {
+        let c = Rotation::<Body, Ned>::from_euler_rad(-1.2, 0.1, 2.0);
+        let fb = Vector3::new(0.5, 0.2, -48.0);
+        let fn_ = c.matrix() * fb;
+        let vn = c.matrix() * Vector3::new(100.0, 0.0, 0.0);
+        let a = in_motion(&fb, &fn_, &vn, 0.1, 0.03, 0.0, &AlignConfig::default()).unwrap();
+        let (e, s) = (a.euler_rad, a.sigma_rad);
+        assert!(
+            (e[0] + 1.2).abs() < 1e-9 && (e[1] - 0.1).abs() < 1e-9 && (e[2] - 2.0).abs() < 1e-9,
+            "{e:?}"
+        );
+        assert!((a.attitude_ned.matrix() - c.matrix()).norm() < 1e-9);
+        assert!(
+            (s[0] - 0.1 / 48.0_f64.hypot(0.5_f64.hypot(0.2))).abs() < 1e-6,
+            "{s:?}"
+        );
+        let slow = in_motion(
+            &fb,
+            &fn_,
+            &(vn * 1e-3),
+            0.1,
+            0.03,
+            0.0,
+            &AlignConfig::default(),
+        );
+        assert!(
+            matches!(slow, Err(AlignError::HeadingRefused(_))),
+            "{slow:?}"
+        );
     }
 }

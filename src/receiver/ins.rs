@@ -21,12 +21,20 @@
 //!
 //! Initialisation at the first fix with a velocity: position and velocity from the fix;
 //! attitude by levelling ([`crate::inertial::align`]) when the IMU data of the last
-//! [`STATIC_WINDOW_S`] before the fix are static, else roll = pitch = 0 with a 1-sigma of
-//! [`UNLEVELLED_SIGMA_RAD`]; heading given (`--imu-heading`), else by gyrocompassing when the
-//! gyro grade allows it, else from the GNSS velocity once the speed exceeds
-//! [`AlignConfig::min_gnss_speed_m_s`]. A static receiver with no heading starts with yaw 0 at
+//! [`STATIC_WINDOW_S`] before the fix are static, the heading given (`--imu-heading`), else by
+//! gyrocompassing when the gyro grade allows it, else from the GNSS velocity once the speed
+//! exceeds [`AlignConfig::min_gnss_speed_m_s`]. A receiver moving at the first fix is aligned
+//! in motion ([`align::in_motion`], TRIAD) over [`MOTION_WINDOW_S`]: the accelerometers' mean
+//! specific force against the one the GNSS velocity change gives, and the velocity along the
+//! body x axis (a given heading instead keeps roll = pitch = 0 at [`UNLEVELLED_SIGMA_RAD`]). A static receiver with no heading starts with yaw 0 at
 //! a 1-sigma of [`UNKNOWN_YAW_SIGMA_RAD`] and is re-initialised with the GNSS-velocity heading
 //! once moving.
+//!
+//! Measurement noise: pseudoranges carry the code loop's thermal noise (Kaplan eq. 8.46 at each
+//! satellite's C/N0), weighed as white noise at the observation interval although the loop's
+//! error is correlated over `1 / (4 Bn)` ([`CodeTrackingNoise::white_equivalent`]); a loose fix
+//! carries the solver's least-squares covariance of that noise. Taking 10 Hz pseudoranges from
+//! a 0.5 Hz DLL as independent made the filter ten times overconfident.
 //!
 //! Clock steps: the observables step their time tag in whole milliseconds toward GPS time;
 //! a step shifts every pseudorange by the same multiple of c * 1 ms, which the tight update
@@ -44,6 +52,7 @@ use super::{Mode, ReceiverSink, SolutionKind};
 use crate::atmosphere::AtmosphereModel;
 use crate::deep::coupling::{LooseFix, SatMeasurement};
 use crate::deep::ekf::{Ekf, EkfConfig, EkfInit, EkfSnapshot, GateCounts, InitialUncertainty, POS};
+use crate::deep::oscillator::Oscillator;
 use crate::frames::{Body, Ned, Position, Rotation};
 use crate::inertial::align::{self, AlignConfig, HeadingSource, SensorSigmas, Stillness};
 use crate::inertial::imu::{ImuErrorConfig, ImuSample};
@@ -54,9 +63,9 @@ use crate::navdata::lnav::NavEvent;
 use crate::navdata::{EphemerisStore, IonoParams};
 use crate::observables::ObservationEpoch;
 use crate::pvt::{model, PvtConfig, PvtSolution};
-use crate::signal::{Prn, L1_WAVELENGTH_M};
+use crate::signal::{Prn, CA_CHIP_RATE_HZ, L1_WAVELENGTH_M};
 use crate::time::GpsTime;
-use crate::tracking::ChannelOutput;
+use crate::tracking::{ChannelOutput, CodeTrackingNoise, LoopSettings};
 use crate::units::SPEED_OF_LIGHT_M_S;
 use nalgebra::{Matrix3, SMatrix, Vector3};
 use serde::Serialize;
@@ -68,15 +77,23 @@ pub const STATIC_WINDOW_S: f64 = 2.0;
 /// Roll and pitch 1-sigma when the receiver was not static before the first fix, rad (2 deg:
 /// a road vehicle).
 pub const UNLEVELLED_SIGMA_RAD: f64 = 0.035;
+/// Window of the in-motion alignment (velocity change and mean specific force), s.
+pub const MOTION_WINDOW_S: f64 = 0.5;
+/// Sideslip (velocity direction off the body x axis) 1-sigma assumed by the in-motion
+/// alignment, rad (2 deg: a road vehicle in a turn; an aircraft in coordinated flight less).
+pub const SIDESLIP_SIGMA_RAD: f64 = 0.035;
 /// Yaw 1-sigma while the heading is unknown, rad.
 pub const UNKNOWN_YAW_SIGMA_RAD: f64 = 1.0;
-/// Pseudorange 1-sigma at 45 dB-Hz, m (scaled by 10^((45 - C/N0) / 20)).
-pub const PSEUDORANGE_SIGMA_45_M: f64 = 1.0;
-/// Range-rate 1-sigma at 45 dB-Hz, m/s.
+/// Range-rate 1-sigma at 45 dB-Hz, m/s (scaled by 10^((45 - C/N0) / 20)): about three
+/// times the PLL's thermal frequency jitter at 45 dB-Hz (0.015 m/s measured on drive.toml),
+/// for the vehicle dynamics the loop follows with a lag.
 pub const RANGE_RATE_SIGMA_45_M_S: f64 = 0.05;
-/// Loose-fix 1-sigma per axis per unit of PDOP, m and m/s.
-pub const LOOSE_POSITION_SIGMA_M: f64 = 0.6;
-pub const LOOSE_VELOCITY_SIGMA_M_S: f64 = 0.03;
+/// C/N0 assumed for a satellite whose observation carries none, dB-Hz.
+const DEFAULT_CN0_DBHZ: f64 = 40.0;
+/// Observation interval assumed before two epochs have been seen, s.
+const DEFAULT_INTERVAL_S: f64 = 0.1;
+/// Length of one C/A chip, m.
+const CHIP_M: f64 = SPEED_OF_LIGHT_M_S / CA_CHIP_RATE_HZ;
 /// One millisecond of range, m (the observables' clock step).
 const MS_RANGE_M: f64 = SPEED_OF_LIGHT_M_S * 1e-3;
 
@@ -92,6 +109,8 @@ pub struct InsConfig {
     pub mounting: ImuMounting,
     /// A given initial heading, rad.
     pub heading_rad: Option<f64>,
+    /// The receiver's oscillator (the filter's clock noise).
+    pub oscillator: Oscillator,
     /// Rate of the navigation output, Hz (default 100).
     pub nav_rate_hz: f64,
 }
@@ -141,12 +160,20 @@ pub struct InsDriver<'a> {
     store: EphemerisStore,
     iono: Option<IonoParams>,
     pvt: PvtConfig,
+    /// The tracking loop settings whose noise the measurements carry (DLL: pseudoranges; PLL
+    /// bandwidth: the Doppler's averaging time).
+    code_loop: LoopSettings,
+    /// Receive time of the previous observation epoch and the interval to it, s.
+    last_epoch: Option<GpsTime>,
+    interval_s: f64,
     samples: Vec<ImuSample>,
     origin: ImuStamp,
     next: usize,
     carry: Option<ImuSample>,
     ekf: Option<Ekf>,
     yaw_pending: bool,
+    /// IMU time and GNSS velocity (ECEF) of the fix that starts the in-motion window.
+    motion_anchor: Option<(f64, Vector3<f64>)>,
     pending: Option<ObservationEpoch>,
     clock_offset_m: f64,
     next_nav_s: f64,
@@ -157,13 +184,15 @@ pub struct InsDriver<'a> {
 }
 
 impl<'a> InsDriver<'a> {
-    /// A driver forwarding to `inner`; `assist` the assisting navigation file.
+    /// A driver forwarding to `inner`; `assist` the assisting navigation file, `code_loop`
+    /// the tracking loop settings of the channels' code (their noise weighs the measurements).
     pub fn new(
         inner: &'a mut dyn ReceiverSink,
         cfg: &InsConfig,
         mode: Mode,
         assist: Option<&NavFile>,
         pvt: PvtConfig,
+        code_loop: LoopSettings,
     ) -> InsDriver<'a> {
         let c = cfg.mounting.body_to_imu().inverse();
         let origin = cfg
@@ -190,12 +219,16 @@ impl<'a> InsDriver<'a> {
             store: assist.map(NavFile::store).unwrap_or_default(),
             iono: assist.and_then(|a| a.iono),
             pvt,
+            code_loop,
+            last_epoch: None,
+            interval_s: DEFAULT_INTERVAL_S,
             samples,
             origin,
             next: 0,
             carry: None,
             ekf: None,
             yaw_pending: false,
+            motion_anchor: None,
             pending: None,
             clock_offset_m: 0.0,
             next_nav_s: f64::NEG_INFINITY,
@@ -237,6 +270,13 @@ impl<'a> InsDriver<'a> {
     }
 
     fn process(&mut self, e: &ObservationEpoch, sol: Option<&PvtSolution>) {
+        if let Some(prev) = self.last_epoch.replace(e.t_rx) {
+            let dt = e.t_rx.seconds_since(prev);
+            // Whole-millisecond tag steps are not part of the interval.
+            if dt > 1e-3 {
+                self.interval_s = dt;
+            }
+        }
         if self.stopped || self.samples.is_empty() {
             if self.samples.is_empty() && !self.stopped {
                 self.uncovered("no samples".into());
@@ -262,7 +302,7 @@ impl<'a> InsDriver<'a> {
         }
         let updated = match self.mode {
             Mode::Tight => self.update_tight(e, t_gps),
-            _ => sol.is_some_and(|s| self.update_loose(s)),
+            _ => sol.is_some_and(|s| self.update_loose(s, e)),
         };
         if updated {
             self.report.epochs_updated += 1;
@@ -350,21 +390,27 @@ impl<'a> InsDriver<'a> {
                     )
                 }
             }
-        } else {
-            let yaw = match self.cfg.heading_rad {
-                Some(y) => Some((y, 0.02, "unlevelled+given")),
-                None => align::heading_from_velocity(&ned_v, 0.1, &acfg)
-                    .ok()
-                    .map(|h| (h.yaw_rad, h.sigma_rad.max(0.01), "unlevelled+gnss_velocity")),
-            };
-            let Some((y, ys, how)) = yaw else {
-                return;
-            };
+        } else if let Some(y) = self.cfg.heading_rad {
             (
                 [0.0, 0.0, y],
-                [UNLEVELLED_SIGMA_RAD, UNLEVELLED_SIGMA_RAD, ys],
-                how.to_string(),
+                [UNLEVELLED_SIGMA_RAD, UNLEVELLED_SIGMA_RAD, 0.02],
+                "unlevelled+given".to_string(),
             )
+        } else {
+            let anchor = self
+                .motion_anchor
+                .filter(|a| tau - a.0 <= 2.0 * MOTION_WINDOW_S);
+            let Some((t1, v1)) = anchor.filter(|a| tau - a.0 >= MOTION_WINDOW_S) else {
+                if anchor.is_none() {
+                    self.motion_anchor = Some((tau, v.xyz));
+                }
+                return;
+            };
+            let Some(got) = self.in_motion(e, sol, t1, &v1, tau, &lla, &acfg) else {
+                self.motion_anchor = Some((tau, v.xyz));
+                return;
+            };
+            got
         };
         let att_ned = Rotation::<Body, Ned>::from_euler_rad(euler[0], euler[1], euler[2]);
         let attitude = lla.ned_to_ecef() * att_ned;
@@ -378,7 +424,9 @@ impl<'a> InsDriver<'a> {
         };
         let mut ecfg = EkfConfig::new(self.cfg.errors);
         ecfg.lever_arm_body_m = lever;
-        let sigma_pos = LOOSE_POSITION_SIGMA_M * 3.0 * sol.dop.pdop.max(1.0);
+        ecfg.oscillator = self.cfg.oscillator;
+        ecfg.frequency_averaging_s = 1.0 / (4.0 * self.code_loop.pll_bn_hz.max(0.1));
+        let sigma_pos = 3.0 * self.pseudorange_sigma_m(None) * sol.dop.pdop.max(1.0);
         let init = EkfInit {
             nav,
             clock_bias_m: sol.clock_bias_m,
@@ -406,10 +454,73 @@ impl<'a> InsDriver<'a> {
         if self.carry.is_some() {
             self.next += 1;
         }
+        // The output grid is on whole multiples of the period in GPS time.
         let rate = self.cfg.nav_rate_hz;
-        self.next_nav_s = (tau * rate).ceil() / rate;
+        let g0 = sol.t.tow_s() - tau;
+        self.next_nav_s = ((tau + g0) * rate - 1e-6).ceil() / rate - g0;
         self.map = Some((tau, sol.t));
         self.emit_due(tau);
+    }
+
+    /// In-motion alignment ([`align::in_motion`]) over the IMU samples of `(t1, tau]` (IMU
+    /// time) with the GNSS velocities `v1` (ECEF, at `t1`) and the fix `sol` (at `tau`): the
+    /// specific force rotated into the body axes at `tau` by the gyro increments, against the
+    /// one the velocity change gives.
+    #[allow(clippy::too_many_arguments)]
+    fn in_motion(
+        &self,
+        e: &ObservationEpoch,
+        sol: &PvtSolution,
+        t1: f64,
+        v1: &Vector3<f64>,
+        tau: f64,
+        lla: &crate::frames::Lla,
+        acfg: &AlignConfig,
+    ) -> Option<([f64; 3], [f64; 3], String)> {
+        let v2 = sol.velocity_m_s?.xyz;
+        let mut q = nalgebra::UnitQuaternion::identity();
+        let mut sum_dv = Vector3::zeros();
+        let mut span_s = 0.0;
+        for s in self
+            .samples
+            .iter()
+            .rev()
+            .filter(|s| s.t_s > t1 && s.t_s <= tau)
+        {
+            let dtheta = Vector3::from(s.delta_angle_rad);
+            let half = nalgebra::UnitQuaternion::from_scaled_axis(-0.5 * dtheta);
+            sum_dv += q * (half * Vector3::from(s.delta_velocity_m_s));
+            q *= nalgebra::UnitQuaternion::from_scaled_axis(-dtheta);
+            span_s += s.dt_s;
+        }
+        let t = tau - t1;
+        if span_s < 0.5 * t {
+            return None;
+        }
+        let f_body = sum_dv / span_s;
+        let omega = Vector3::new(0.0, 0.0, crate::frames::OMEGA_EARTH_RAD_S);
+        let g = crate::inertial::strapdown::normal_gravity_ecef(&sol.position);
+        let f_ecef = (v2 - v1) / t - g + 2.0 * omega.cross(&(0.5 * (v1 + v2)));
+        let to_ned = lla.ned_to_ecef().inverse();
+        let f_ned = to_ned.matrix() * f_ecef;
+        let v_ned = to_ned.matrix() * v2;
+        let sigma_v = self
+            .fix_covariance(sol, e)
+            .map_or(0.1, |[_, vc]| (vc.trace() / 3.0).max(0.0).sqrt());
+        let ug = 1e-6 * 9.806_65;
+        let bias = self.cfg.errors.accel_turn_on_bias_ug * ug;
+        let sigma_f = (2.0 * (sigma_v / t).powi(2) + bias * bias).sqrt();
+        let a = align::in_motion(
+            &f_body,
+            &f_ned,
+            &v_ned,
+            sigma_f,
+            sigma_v,
+            SIDESLIP_SIGMA_RAD,
+            acfg,
+        )
+        .ok()?;
+        Some((a.euler_rad, a.sigma_rad, "in_motion".to_string()))
     }
 
     /// Antenna relative to the IMU, body axes, m.
@@ -491,20 +602,86 @@ impl<'a> InsDriver<'a> {
         }
     }
 
-    fn update_loose(&mut self, s: &PvtSolution) -> bool {
+    /// Pseudorange 1-sigma for the filter at C/N0 `cn0_dbhz`, m: the code loop's thermal noise,
+    /// weighed as white noise at the observation interval (its correlation taken into account,
+    /// [`CodeTrackingNoise::white_equivalent`]). The errors the broadcast models leave
+    /// (ephemeris, clock, atmosphere) are slowly varying biases that no white-noise term
+    /// represents, and are not in it: on a real recording the filter is optimistic by their
+    /// share until they are estimated as states.
+    fn pseudorange_sigma_m(&self, cn0_dbhz: Option<f64>) -> f64 {
+        let n = CodeTrackingNoise::at(cn0_dbhz.unwrap_or(DEFAULT_CN0_DBHZ), &self.code_loop);
+        CodeTrackingNoise::white_equivalent(n.var_chips2, n.correlation_s, self.interval_s).sqrt()
+            * CHIP_M
+    }
+
+    /// Range-rate 1-sigma at C/N0 `cn0_dbhz`, m/s.
+    fn range_rate_sigma_m_s(cn0_dbhz: Option<f64>) -> f64 {
+        let c = cn0_dbhz.unwrap_or(DEFAULT_CN0_DBHZ);
+        RANGE_RATE_SIGMA_45_M_S * 10f64.powf(((45.0 - c) / 20.0).max(0.0))
+    }
+
+    /// Covariances (ECEF, m^2 and (m/s)^2) of the fix `s` of epoch `e`: the solver's weighted
+    /// least squares applied to the measurement noise of [`Self::pseudorange_sigma_m`] and
+    /// [`Self::range_rate_sigma_m_s`] (the sandwich `A G^T W S W G A`, `A = (G^T W G)^-1`, with
+    /// the solver's weights `W` and the noise covariance `S`).
+    fn fix_covariance(&self, s: &PvtSolution, e: &ObservationEpoch) -> Option<[Matrix3<f64>; 2]> {
+        let lla = s.position.to_lla();
+        let enu_to_ecef = crate::frames::enu_rotation(&lla).transpose();
+        let iono_on = self.pvt.iono;
+        let mut cov = [Matrix3::zeros(); 2];
+        for (which, c) in cov.iter_mut().enumerate() {
+            let mut n = nalgebra::Matrix4::<f64>::zeros();
+            let mut m = nalgebra::Matrix4::<f64>::zeros();
+            for r in s.residuals.iter().filter(|r| r.used) {
+                let cn0 = e
+                    .sats
+                    .iter()
+                    .find(|o| o.prn == r.prn)
+                    .and_then(|o| o.cn0_dbhz);
+                let (az, el) = (r.azimuth_deg.to_radians(), r.elevation_deg.to_radians());
+                let u = Vector3::new(el.cos() * az.sin(), el.cos() * az.cos(), el.sin());
+                let g = nalgebra::Vector4::new(-u.x, -u.y, -u.z, 1.0);
+                let (w, var) = if which == 0 {
+                    let w = 1.0
+                        / self.pvt.errors.variance_m2(
+                            self.pvt.weighting,
+                            el,
+                            cn0,
+                            r.iono_m,
+                            iono_on,
+                            self.pvt.tropo,
+                        );
+                    (w, self.pseudorange_sigma_m(cn0).powi(2))
+                } else {
+                    (
+                        el.sin().powi(2).max(1e-3),
+                        Self::range_rate_sigma_m_s(cn0).powi(2),
+                    )
+                };
+                n += g * g.transpose() * w;
+                m += g * g.transpose() * (w * w * var);
+            }
+            let a = n.try_inverse()?;
+            let p = a * m * a;
+            let enu = p.fixed_view::<3, 3>(0, 0).into_owned();
+            *c = enu_to_ecef * enu * enu_to_ecef.transpose();
+        }
+        cov.iter()
+            .all(|c| c.iter().all(|x| x.is_finite()))
+            .then_some(cov)
+    }
+
+    fn update_loose(&mut self, s: &PvtSolution, e: &ObservationEpoch) -> bool {
+        let Some([pos_cov, vel_cov]) = self.fix_covariance(s, e) else {
+            return false;
+        };
         let Some(k) = self.ekf.as_mut() else {
             return false;
         };
-        let pdop = s.dop.pdop.max(1.0);
         let fix = LooseFix {
             position: s.position,
-            position_cov_m2: Matrix3::identity() * (LOOSE_POSITION_SIGMA_M * pdop).powi(2),
-            velocity: s.velocity_m_s.map(|v| {
-                (
-                    v,
-                    Matrix3::identity() * (LOOSE_VELOCITY_SIGMA_M_S * pdop).powi(2),
-                )
-            }),
+            position_cov_m2: pos_cov,
+            velocity: s.velocity_m_s.map(|v| (v, vel_cov)),
         };
         k.update_loose(&fix).is_ok()
     }
@@ -547,16 +724,13 @@ impl<'a> InsDriver<'a> {
             {
                 continue;
             }
-            let scale = o
-                .cn0_dbhz
-                .map_or(1.0, |c| 10f64.powf(((45.0 - c) / 20.0).max(0.0)));
             residuals.push(o.pseudorange_m - pred.pseudorange_m);
             meas.push(SatMeasurement {
                 sat,
                 pseudorange_m: o.pseudorange_m - pred.iono_m - pred.tropo_m - self.clock_offset_m,
-                pseudorange_sigma_m: PSEUDORANGE_SIGMA_45_M * scale,
+                pseudorange_sigma_m: self.pseudorange_sigma_m(o.cn0_dbhz),
                 range_rate_m_s: o.doppler_hz.map(|d| -L1_WAVELENGTH_M * d),
-                range_rate_sigma_m_s: RANGE_RATE_SIGMA_45_M_S * scale,
+                range_rate_sigma_m_s: Self::range_rate_sigma_m_s(o.cn0_dbhz),
             });
         }
         if meas.is_empty() {

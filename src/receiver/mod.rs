@@ -423,7 +423,8 @@ pub fn run(
     match (cfg.mode, &cfg.ins) {
         (Mode::Loose | Mode::Tight, Some(i)) => {
             let pvt = cfg.pvt.clone().unwrap_or_default();
-            let mut driver = ins::InsDriver::new(sink, i, cfg.mode, assist, pvt);
+            let mut driver =
+                ins::InsDriver::new(sink, i, cfg.mode, assist, pvt, cfg.tracking.narrow);
             let mut report = run_with(src, cfg, assist, &mut driver)?;
             report.ins = Some(driver.finish());
             Ok(report)

@@ -10,6 +10,7 @@
 //! (thermal-noise tracking errors: Costas PLL, FLL and noncoherent early-minus-late DLL);
 //! the variance of one discriminator output is the loop's variance divided by 2 Bn T.
 
+use super::config::LoopSettings;
 use crate::signal::Prn;
 use crate::units::SampleIndex;
 use serde::Serialize;
@@ -147,6 +148,46 @@ impl DiscriminatorNoise {
     }
 }
 
+/// Thermal-noise error of a DLL's code-phase estimate (the pseudorange's tracking noise):
+/// Kaplan & Hegarty 3rd ed. eq. 8.46 for the loop (one discriminator output's variance times
+/// `2 Bn T`), and its correlation time. A loop of noise bandwidth `Bn` leaves an error that is
+/// close to a first-order Gauss-Markov process of time constant `1 / (4 Bn)` (the first-order
+/// loop's, `Bn = K / 4`), so pseudoranges sampled faster than that are not independent.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CodeTrackingNoise {
+    /// Variance of the code-phase error, chips^2.
+    pub var_chips2: f64,
+    /// Correlation time of the error, s.
+    pub correlation_s: f64,
+}
+
+impl CodeTrackingNoise {
+    /// At C/N0 `cn0_dbhz` with the loop settings `s` (DLL bandwidth, early offset, coherent
+    /// integration).
+    pub fn at(cn0_dbhz: f64, s: &LoopSettings) -> CodeTrackingNoise {
+        let t_s = f64::from(s.coherent_ms.max(1)) * 1e-3;
+        let bn = s.dll_bn_hz.max(1e-3);
+        let one = DiscriminatorNoise::at(cn0_dbhz, t_s, s.early_offset_chips);
+        CodeTrackingNoise {
+            var_chips2: one.dll_var_chips2 * 2.0 * bn * t_s,
+            correlation_s: 1.0 / (4.0 * bn),
+        }
+    }
+
+    /// Variance of white noise, sampled every `interval_s`, that carries the information of
+    /// this correlated error sampled at that interval: `var (1 + r) / (1 - r)`, `r =
+    /// exp(-interval / tau)` (the long-run variance of the mean of a first-order Gauss-Markov
+    /// sequence equals that of white samples of this variance). For a filter that takes each
+    /// sample as independent. `var` and the result are in the same unit.
+    pub fn white_equivalent(var: f64, correlation_s: f64, interval_s: f64) -> f64 {
+        if !(correlation_s > 0.0 && interval_s > 0.0) {
+            return var;
+        }
+        let r = (-interval_s / correlation_s).exp();
+        var * (1.0 + r) / (1.0 - r)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -162,5 +203,28 @@ mod tests {
         let m = DiscriminatorNoise::at(45.0 - 10.0 * 2f64.log10(), 0.02, 0.5);
         assert!((m.dll_var_chips2 / n.dll_var_chips2 - 2.0).abs() < 0.01);
         assert!((m.fll_var_hz2 / n.fll_var_hz2 - 2.0).abs() < 0.01);
+    }
+
+    /// The narrow settings (0.5 Hz, 0.2 chip offset, 10 ms) at 45 dB-Hz: sqrt(Bn D / (2 c)
+    /// (1 + 2 / (T c (2 - D)))) = 0.00178 chips (0.52 m), correlated over 0.5 s; sampled at
+    /// 10 Hz that weighs as white noise of about 10 times the variance.
+    #[test]
+    fn code_tracking_noise_of_the_narrow_loop() {
+        let s = LoopSettings {
+            pll_bn_hz: 15.0,
+            fll_bn_hz: 0.0,
+            dll_bn_hz: 0.5,
+            early_offset_chips: 0.2,
+            coherent_ms: 10,
+        };
+        let n = CodeTrackingNoise::at(45.0, &s);
+        let c = 10f64.powf(4.5);
+        let want = 0.5 * 0.4 / (2.0 * c) * (1.0 + 2.0 / (0.01 * c * 1.6));
+        assert!((n.var_chips2 / want - 1.0).abs() < 1e-12, "{n:?}");
+        assert!((n.var_chips2.sqrt() - 0.001_78).abs() < 1e-5);
+        assert_eq!(n.correlation_s, 0.5);
+        let w = CodeTrackingNoise::white_equivalent(1.0, 0.5, 0.1);
+        assert!((w - 1.0 / (0.1f64).tanh()).abs() < 1e-9 && (w - 10.03).abs() < 0.01);
+        assert_eq!(CodeTrackingNoise::white_equivalent(2.0, 0.5, 0.0), 2.0);
     }
 }

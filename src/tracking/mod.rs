@@ -33,4 +33,6 @@ pub use channel::{
     VectorCommand,
 };
 pub use config::{ChannelConfig, ChannelError, LoopSettings};
-pub use measurement::{ChannelOutput, ChannelState, DiscriminatorNoise, HardBit, TrackingEpoch};
+pub use measurement::{
+    ChannelOutput, ChannelState, CodeTrackingNoise, DiscriminatorNoise, HardBit, TrackingEpoch,
+};
