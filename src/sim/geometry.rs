@@ -21,6 +21,11 @@
 //! - `phase_range_m = range + c (dt_rx - dt_sv) - iono + tropo`: the carrier phase in metres
 //!   (RINEX sign: grows with range; the ionosphere advances the carrier).
 //!
+//! With a [`TruthModel`] (scenario `[errors]`, see `sim::errors`) the satellite flies its
+//! broadcast orbit plus an error and its clock is the broadcast clock plus an error; the delays
+//! are then the simulator's own atmosphere, and the receiver's models are kept beside them
+//! (`iono_model_m`, `tropo_model_m`) so the truth shows what the broadcast correction leaves.
+//!
 //! References: IS-GPS-200 20.3.3.4.3.4 (Earth rotation during propagation), 20.3.3.3.3
 //! (satellite clock, relativistic term, TGD); the delays are the `atmosphere` room's
 //! ([`AtmosphereModel::slant_delays_m`]: Klobuchar, IS-GPS-200 20.3.3.5.2.5; Saastamoinen 1972
@@ -31,6 +36,7 @@
 pub use crate::atmosphere::AtmosphereModel;
 use crate::frames::{rotate_earth, Ecef, Position, Vector};
 use crate::navdata::Ephemeris;
+use crate::sim::errors::{OrbitClockOffset, SatErrors, TruthAtmosphere};
 use crate::time::GpsTime;
 use crate::units::SPEED_OF_LIGHT_M_S;
 use rayon::prelude::*;
@@ -100,6 +106,25 @@ pub struct LosSample {
     pub sat_velocity_m_s: Vector<Ecef>,
     /// Antenna position at reception.
     pub rx_position: Position<Ecef>,
+    /// True minus broadcast orbit (radial, along-track, cross-track), m (0 without errors).
+    pub orbit_rac_m: [f64; 3],
+    /// The orbit error projected on the line of sight (true minus broadcast range), m.
+    pub orbit_los_m: f64,
+    /// True minus broadcast satellite clock, m.
+    pub sat_clock_error_m: f64,
+    /// The receiver's models (broadcast Klobuchar, Saastamoinen) for the same line of sight,
+    /// m: `iono_m - iono_model_m` is what the broadcast correction leaves.
+    pub iono_model_m: f64,
+    pub tropo_model_m: f64,
+}
+
+/// A truth that differs from the broadcast models (scenario `[errors]`): one satellite's
+/// orbit and clock errors and, optionally, the simulator's own atmosphere.
+#[derive(Debug, Clone, Copy)]
+pub struct TruthModel<'a> {
+    pub sat: &'a SatErrors,
+    /// `None`: the delays are the receiver's models ([`LineOfSight::atmosphere`]).
+    pub atmosphere: Option<&'a TruthAtmosphere>,
 }
 
 /// One satellite-antenna pair.
@@ -125,13 +150,31 @@ impl LineOfSight<'_> {
         (t, bias)
     }
 
-    /// The exact geometry at receiver-clock time `t_rx_s`.
+    /// The exact geometry at receiver-clock time `t_rx_s`, the satellite flying its broadcast
+    /// orbit and clock.
     pub fn eval(&self, t_rx_s: f64) -> LosSample {
+        self.eval_with(t_rx_s, None)
+    }
+
+    /// The exact geometry at receiver-clock time `t_rx_s`; with `truth` the satellite flies
+    /// the broadcast orbit plus its errors and the delays are the truth atmosphere's.
+    pub fn eval_with(&self, t_rx_s: f64, truth: Option<TruthModel<'_>>) -> LosSample {
         let (t_s, rx_clock_s) = self.gps_time_of(t_rx_s);
         let (rx, _) = self.path.position_velocity(t_s);
         let t_rx_gps = self.t0.add_seconds(t_s);
+        let offset = |tau: f64| -> Option<OrbitClockOffset> {
+            truth.map(|m| {
+                let t = t_rx_gps.add_seconds(-tau);
+                let (p, v) = self.eph.position_velocity(t);
+                m.sat.orbit_clock(t, &p, &v)
+            })
+        };
         let light = |tau: f64| {
             let (p, v) = self.eph.position_velocity(t_rx_gps.add_seconds(-tau));
+            let p = match truth {
+                None => p,
+                Some(m) => p + m.sat.orbit_clock(t_rx_gps.add_seconds(-tau), &p, &v).ecef_m,
+            };
             (rotate_earth(&p, tau), v)
         };
         let mut tau = 0.075;
@@ -147,9 +190,16 @@ impl LineOfSight<'_> {
         }
         let (azimuth_rad, elevation_rad) = rx.azimuth_elevation(&sat.0);
         let lla = rx.to_lla();
-        let (iono_m, tropo_m) =
+        let (iono_model_m, tropo_model_m) =
             self.atmosphere
                 .slant_delays_m(&lla, azimuth_rad, elevation_rad, t_rx_gps);
+        let (iono_m, tropo_m) = match truth.and_then(|m| m.atmosphere) {
+            None => (iono_model_m, tropo_model_m),
+            Some(a) => (
+                a.iono_m(&lla, azimuth_rad, elevation_rad, t_rx_gps),
+                a.tropo_m(&lla, elevation_rad, t_rx_gps),
+            ),
+        };
         // Transmission is earlier by the atmospheric delay as well: one more light-time step.
         let mut range_m = rx.distance_m(&sat.0);
         if iono_m + tropo_m != 0.0 {
@@ -162,7 +212,16 @@ impl LineOfSight<'_> {
             tau = range_m / SPEED_OF_LIGHT_M_S;
         }
         let t_tx = t_rx_gps.add_seconds(-tau);
-        let (sat_clock_s, _) = self.eph.clock(t_tx);
+        let off = offset(tau);
+        let sat_clock_error_m = off.map_or(0.0, |o| o.clock_m);
+        let (broadcast_clock_s, _) = self.eph.clock(t_tx);
+        let sat_clock_s = if off.is_some() {
+            broadcast_clock_s + sat_clock_error_m / SPEED_OF_LIGHT_M_S
+        } else {
+            broadcast_clock_s
+        };
+        let los_unit = (sat.0 - rx).xyz / range_m;
+        let orbit_los_m = off.map_or(0.0, |o| los_unit.dot(&o.ecef_m.xyz));
         let clocks_m = SPEED_OF_LIGHT_M_S * (rx_clock_s - sat_clock_s);
         LosSample {
             t_rx_s,
@@ -180,6 +239,11 @@ impl LineOfSight<'_> {
             sat_position: sat.0,
             sat_velocity_m_s: sat.1,
             rx_position: rx,
+            orbit_rac_m: off.map_or([0.0; 3], |o| [o.radial_m, o.along_m, o.cross_m]),
+            orbit_los_m,
+            sat_clock_error_m,
+            iono_model_m,
+            tropo_model_m,
         }
     }
 }
@@ -200,11 +264,21 @@ impl SatTrack {
     /// Evaluate `los` exactly every `step_s` from one step before 0 to two steps after
     /// `duration_s` (in parallel).
     pub fn build(los: &LineOfSight<'_>, duration_s: f64, step_s: f64) -> SatTrack {
+        SatTrack::build_with(los, None, duration_s, step_s)
+    }
+
+    /// [`SatTrack::build`] with the truth of `[errors]` ([`LineOfSight::eval_with`]).
+    pub fn build_with(
+        los: &LineOfSight<'_>,
+        truth: Option<TruthModel<'_>>,
+        duration_s: f64,
+        step_s: f64,
+    ) -> SatTrack {
         let n = (duration_s / step_s).ceil() as usize + 4;
         let t_first_s = -step_s;
         let samples: Vec<LosSample> = (0..n)
             .into_par_iter()
-            .map(|k| los.eval(t_first_s + k as f64 * step_s))
+            .map(|k| los.eval_with(t_first_s + k as f64 * step_s, truth))
             .collect();
         SatTrack {
             t_first_s,

@@ -12,6 +12,7 @@
 
 pub mod clock;
 pub mod constellation;
+pub mod errors;
 pub mod geometry;
 pub mod imu;
 pub mod navbits;

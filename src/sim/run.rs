@@ -29,6 +29,11 @@ use crate::navdata::{Ephemeris, IonoParams, UtcParams};
 use crate::signal::{ca_code, Prn, L1_WAVELENGTH_M};
 use crate::sim::clock::ReceiverClock;
 use crate::sim::constellation::{ephemerides_at, nominal_ephemerides, NOMINAL_IONO};
+use crate::sim::errors::{
+    multipath_code_error_chips, ErrorBudget, ErrorPreset, SatErrors, SatMultipath, TruthAtmosphere,
+    CHIP_M,
+};
+use crate::sim::geometry::TruthModel;
 use crate::sim::geometry::{
     AntennaPath, AtmosphereModel, ClockModel, LineOfSight, LosSample, SatTrack, GRID_STEP_S,
 };
@@ -47,6 +52,9 @@ use num_complex::Complex32;
 use rayon::prelude::*;
 use std::sync::Arc;
 
+/// Early-late spacing for which the truth's `multipath_code_m` is given (the receiver's
+/// default `--correlator-spacing`), chips.
+pub const TRUTH_CORRELATOR_SPACING_CHIPS: f64 = 0.4;
 /// Name of the navigation file `simulate_to_dir` writes beside the IF files.
 pub const NAV_FILE: &str = "nav.rnx";
 /// Blocks per parallel chunk (50 ms at the usual block length).
@@ -138,6 +146,8 @@ pub struct SatelliteModel {
     pub bits: Vec<i8>,
     /// Code faults of this satellite (scenario `[[fault]]` tables).
     pub faults: Vec<CodeFault>,
+    /// Truth minus broadcast orbit and clock, and multipath (scenario `[errors]`).
+    pub errors: SatErrors,
     code: Box<CodeTable>,
 }
 
@@ -202,6 +212,10 @@ pub struct Simulation {
     pub iono: IonoParams,
     pub utc: UtcParams,
     pub quantiser: Quantiser,
+    /// The resolved `[errors]` budget.
+    pub errors: ErrorBudget,
+    /// The simulator's own atmosphere (every budget but `ideal`'s).
+    pub truth_atmosphere: Option<TruthAtmosphere>,
     tables: SynthTables,
 }
 
@@ -244,6 +258,7 @@ impl Simulation {
                 reason,
             })
         };
+        let budget = scenario.errors.resolve().map_err(|(f, r)| invalid(&f, r))?;
         let mid = start.add_seconds(scenario.duration_s / 2.0);
         let (ephs, iono, utc) = match scenario.constellation.source {
             ConstellationSource::Nominal => (
@@ -408,6 +423,7 @@ impl Simulation {
                 })?,
             };
             satellites.push(SatelliteModel {
+                errors: SatErrors::new(&budget, scenario.seed, eph.prn.0),
                 faults: scenario
                     .fault
                     .iter()
@@ -429,6 +445,15 @@ impl Simulation {
             constellation: all_ephs,
             iono,
             utc,
+            errors: budget,
+            truth_atmosphere: budget.truth_atmosphere.then(|| {
+                TruthAtmosphere::new(
+                    &budget,
+                    scenario.seed,
+                    scenario.atmosphere.iono.then_some(iono),
+                    scenario.atmosphere.tropo,
+                )
+            }),
             tables: SynthTables::new(),
         })
     }
@@ -486,6 +511,18 @@ impl Simulation {
             tropo,
             tropo_mapping: TropoMapping::BlackEisner,
         }
+    }
+
+    /// The truth of satellite `s` for [`LineOfSight::eval_with`], or `None` under `ideal`
+    /// (another preset whose every term is overridden to zero takes the truth path with
+    /// zero errors: the same samples, a check of that path).
+    pub fn truth_model<'a>(&'a self, s: &'a SatelliteModel) -> Option<TruthModel<'a>> {
+        (self.errors.preset != ErrorPreset::Ideal || !self.errors.is_ideal()).then_some(
+            TruthModel {
+                sat: &s.errors,
+                atmosphere: self.truth_atmosphere.as_ref(),
+            },
+        )
     }
 
     /// Number of samples in each file.
@@ -569,10 +606,21 @@ impl Simulation {
         let duration = self.scenario.duration_s;
         let tracks: Vec<SatTrack> = los
             .iter()
-            .map(|l| SatTrack::build(l, duration + 0.01, GRID_STEP_S))
+            .zip(&self.satellites)
+            .map(|(l, s)| {
+                SatTrack::build_with(l, self.truth_model(s), duration + 0.01, GRID_STEP_S)
+            })
             .collect();
-        let renderer =
+        // Each antenna has its own reflections.
+        let station = (rx as u64) << 16 | ant as u64;
+        let multipath: Vec<Option<SatMultipath>> = self
+            .satellites
+            .iter()
+            .map(|s| s.errors.multipath(station))
+            .collect();
+        let mut renderer =
             BlockRenderer::new(self, &tracks, derive_seed(self.scenario.seed, 2, rx, ant));
+        renderer.multipath = &multipath;
         let total = self.total_samples();
         let n_block = self.block_len() as u64;
         let n_blocks = total.div_ceil(n_block);
@@ -629,8 +677,8 @@ impl Simulation {
         let mut rows = Vec::with_capacity(n_rows * self.satellites.len());
         for k in 0..n_rows {
             let t = k as f64 / rate;
-            for (s, l) in self.satellites.iter().zip(&los) {
-                rows.push(self.sat_truth(s, l, t));
+            for ((s, l), mp) in self.satellites.iter().zip(&los).zip(&multipath) {
+                rows.push(self.sat_truth(s, l, mp.as_ref(), t));
             }
         }
         Ok(AntennaTruth {
@@ -647,11 +695,19 @@ impl Simulation {
         self.start.seconds_since(self.nav_start) + t_rx_s - p_m / SPEED_OF_LIGHT_M_S
     }
 
-    fn sat_truth(&self, s: &SatelliteModel, los: &LineOfSight<'_>, t: f64) -> SatTruthRow {
-        let x: LosSample = los.eval(t);
+    fn sat_truth(
+        &self,
+        s: &SatelliteModel,
+        los: &LineOfSight<'_>,
+        mp: Option<&SatMultipath>,
+        t: f64,
+    ) -> SatTruthRow {
+        let truth = self.truth_model(s);
+        let x: LosSample = los.eval_with(t, truth);
         let dt = 1e-3;
-        let before = los.eval(t - dt).phase_range_m;
-        let after = los.eval(t + dt).phase_range_m;
+        let before = los.eval_with(t - dt, truth).phase_range_m;
+        let after = los.eval_with(t + dt, truth).phase_range_m;
+        let reflection = mp.map(|m| m.at(t, x.elevation_rad));
         let doppler_hz = -(after - before) / (2.0 * dt) / L1_WAVELENGTH_M;
         let code_fault_m = s.code_fault_m(t);
         let pseudorange_m = x.pseudorange_m + code_fault_m;
@@ -677,6 +733,20 @@ impl Simulation {
             data_bit: s.bit(period as i64),
             t_tx: x.t_tx,
             sat_position: x.sat_position,
+            orbit_rac_m: x.orbit_rac_m,
+            orbit_los_m: x.orbit_los_m,
+            sat_clock_error_m: x.sat_clock_error_m,
+            iono_model_m: x.iono_model_m,
+            tropo_model_m: x.tropo_model_m,
+            reflection,
+            multipath_code_m: reflection.map_or(0.0, |r| {
+                multipath_code_error_chips(
+                    r.amplitude,
+                    r.delay_chips,
+                    r.phase_rad,
+                    TRUTH_CORRELATOR_SPACING_CHIPS,
+                ) * CHIP_M
+            }),
         }
     }
 
@@ -739,6 +809,8 @@ impl Simulation {
 struct BlockRenderer<'a> {
     sim: &'a Simulation,
     tracks: &'a [SatTrack],
+    /// Each satellite's reflected ray at this antenna (empty: none).
+    multipath: &'a [Option<SatMultipath>],
     noise_key: u64,
     /// Thermal noise on (scenario `output.noise`).
     noise: bool,
@@ -789,6 +861,7 @@ impl<'a> BlockRenderer<'a> {
         BlockRenderer {
             sim,
             tracks,
+            multipath: &[],
             noise_key,
             noise: out.noise,
             gain,
@@ -805,10 +878,27 @@ impl<'a> BlockRenderer<'a> {
         let fs = sim.scenario.output.sample_rate_hz;
         let n = out.len();
         let t_mid = 0.5 * (first as f64 + (first + n as i64) as f64) / fs;
-        for (s, tr) in sim.satellites.iter().zip(self.tracks) {
+        for (i, (s, tr)) in sim.satellites.iter().zip(self.tracks).enumerate() {
             let amp = sim.amplitude(sim.cn0_at(s.eph.prn, t_mid, tr.elevation_rad(t_mid)));
             if amp == 0.0 {
                 continue;
+            }
+            if let Some(Some(m)) = self.multipath.get(i) {
+                // The reflected ray: delayed code, scaled amplitude, its own carrier phase
+                // (linear over the block), added before the direct ray (faults move both).
+                let t_a = first as f64 / fs;
+                let t_b = (first + n as i64) as f64 / fs;
+                let r = m.at(t_mid, tr.elevation_rad(t_mid));
+                let turns = |t: f64| m.at(t, 0.0).phase_rad / std::f64::consts::TAU;
+                self.add_ray(
+                    s,
+                    tr,
+                    amp * r.amplitude as f32,
+                    first,
+                    s.code_fault_m(t_mid) + r.delay_chips * CHIP_M,
+                    (turns(t_a), turns(t_b)),
+                    out,
+                );
             }
             if s.faults.is_empty() {
                 self.add_signal(s, tr, amp, first, 0.0, out);
@@ -850,6 +940,22 @@ impl<'a> BlockRenderer<'a> {
         fault_m: f64,
         out: &mut [Complex32],
     ) {
+        self.add_ray(s, tr, amp, first, fault_m, (0.0, 0.0), out);
+    }
+
+    /// [`Self::add_signal`] with the carrier advanced by `carrier_turns` (cycles at the first
+    /// and one-past-last sample of the block): a reflected ray.
+    #[allow(clippy::too_many_arguments)]
+    fn add_ray(
+        &self,
+        s: &SatelliteModel,
+        tr: &SatTrack,
+        amp: f32,
+        first: i64,
+        fault_m: f64,
+        carrier_turns: (f64, f64),
+        out: &mut [Complex32],
+    ) {
         let sim = self.sim;
         let fs = sim.scenario.output.sample_rate_hz;
         let if_hz = sim.scenario.output.if_hz;
@@ -864,8 +970,8 @@ impl<'a> BlockRenderer<'a> {
         let period = sva.floor();
         let chips_a = (sva - period) * 1023.0;
         let chips_per_sample = (svb - sva) * 1023.0 / n as f64;
-        let cyc_a = if_hz * t_a - phia / L1_WAVELENGTH_M;
-        let cyc_b = if_hz * t_b - phib / L1_WAVELENGTH_M;
+        let cyc_a = if_hz * t_a - phia / L1_WAVELENGTH_M + carrier_turns.0;
+        let cyc_b = if_hz * t_b - phib / L1_WAVELENGTH_M + carrier_turns.1;
         let cyc_per_sample = (cyc_b - cyc_a) / n as f64;
         let two32 = 4_294_967_296.0;
         let mut amplitude = [0.0f32; MAX_PERIODS_PER_BLOCK];

@@ -56,6 +56,25 @@
 //! iono = true                     # Klobuchar (code delay, carrier advance)
 //! tropo = true                    # standard troposphere
 //!
+//! [errors]                        # optional: truth against the broadcast models (sim::errors)
+//! preset = "ideal"                # "ideal" (default: broadcast orbits, the receiver's
+//!                                 # atmosphere), "modern" or "seed-1996"; any field overrides:
+//! # orbit_radial_rms_m = 0.2      # orbit error RMS (radial, along, cross), m
+//! # orbit_along_rms_m = 0.8
+//! # orbit_cross_rms_m = 0.5
+//! # clock_rms_m = 0.5             # satellite clock error RMS, m
+//! # iono_scale_rms = 0.25         # relative RMS of the truth ionosphere about Klobuchar
+//! # tropo_zenith_rms_m = 0.06     # zenith wet delay variation RMS, m
+//! # tropo_humidity = 0.6          # relative humidity of the truth troposphere
+//! # [errors.multipath]            # one reflected ray per satellite, added to the IF
+//! # amplitude_db = -6.0           # at 0 deg elevation, falling by slope_db_per_deg
+//! # slope_db_per_deg = 0.15
+//! # delay_chips = 0.3
+//! # phase_rate_hz = 0.01          # relative carrier phase rate; phase_rad at the start
+//! # spread = true                 # per-satellite random delay/rate factors and start phase
+//! # enabled = false               # multipath off whatever the preset
+//! # own_atmosphere = false        # (in [errors]) the receiver's models as the truth atmosphere
+//!
 //! [[fault]]                       # optional, any number: a satellite-side code anomaly
 //! prn = 7                         # the satellite (must be one of the simulated ones)
 //! start_s = 20.0                  # from this receiver time, s ...
@@ -87,6 +106,7 @@
 
 use crate::io::SampleFormat;
 use crate::sim::clock::ClockConfig;
+use crate::sim::errors::ErrorsConfig;
 use crate::sim::imu::ImuConfig;
 use crate::sim::synth::Quantiser;
 use crate::sim::trajectory::{StaticConfig, TrajectoryConfig};
@@ -494,6 +514,9 @@ pub struct Scenario {
     pub cn0: Cn0Config,
     #[serde(default)]
     pub atmosphere: AtmosphereConfig,
+    /// Error budget of the truth against the broadcast models (`[errors]`; default `ideal`).
+    #[serde(default)]
+    pub errors: ErrorsConfig,
     /// Satellite code faults (`[[fault]]` tables).
     #[serde(default)]
     pub fault: Vec<CodeFault>,
@@ -812,6 +835,9 @@ impl Scenario {
                     .map_err(|e| self.invalid(&format!("receiver[{i}].imu"), e.to_string()))?;
             }
         }
+        self.errors
+            .resolve()
+            .map_err(|(field, reason)| self.invalid(&field, reason))?;
         let t = &self.truth;
         for (field, v) in [
             ("truth.receiver_rate_hz", t.receiver_rate_hz),
@@ -856,6 +882,7 @@ impl Scenario {
             satellites: SatelliteSelection::default(),
             cn0: Cn0Config::default(),
             atmosphere: AtmosphereConfig::default(),
+            errors: ErrorsConfig::default(),
             fault: Vec::new(),
             receiver: vec![ReceiverConfig {
                 name: "rx".into(),

@@ -23,6 +23,16 @@
 //!   with the carrier untouched), included in `pseudorange_m` and `code_phase_chips`; 0 when
 //!   none. The carrier phase does not contain it, so code minus carrier shows the step.
 //!
+//! - Error terms (scenario `[errors]`; zero, or the receiver's model, under `ideal`):
+//!   `orbit_radial_m`, `orbit_along_m`, `orbit_cross_m` (true minus broadcast orbit),
+//!   `orbit_los_m` (its line-of-sight part), `sat_clock_error_m` (true minus broadcast clock,
+//!   m), `iono_model_m` / `tropo_model_m` (the receiver's broadcast Klobuchar and Saastamoinen
+//!   for the same line of sight), `iono_residual_m` / `tropo_residual_m` (truth minus model),
+//!   `broadcast_residual_m` (orbit_los - clock error + both residuals: what a receiver using
+//!   the broadcast models is left with), `mp_amplitude`, `mp_delay_chips`, `mp_phase_rad` (the
+//!   reflected ray added to the IF) and `multipath_code_m` (its error envelope for a 0.4 chip
+//!   coherent early-minus-late DLL, unfiltered; not part of `pseudorange_m`).
+//!
 //! Receiver truth (`*_truth.csv`): true GPS time since the start `t_s`, `tow_s`, the body
 //! origin's ECEF position, velocity, acceleration, roll/pitch/heading relative to local NED,
 //! and the receiver clock bias and drift at that instant.
@@ -31,6 +41,7 @@
 
 use crate::frames::{Ecef, Position, Vector};
 use crate::signal::Prn;
+use crate::sim::errors::Reflection;
 use crate::time::GpsTime;
 use std::io::Write;
 use std::path::Path;
@@ -76,6 +87,33 @@ pub struct SatTruthRow {
     pub data_bit: i8,
     pub t_tx: GpsTime,
     pub sat_position: Position<Ecef>,
+    /// True minus broadcast orbit: radial, along-track, cross-track, m.
+    pub orbit_rac_m: [f64; 3],
+    /// The orbit error on the line of sight (true minus broadcast range), m.
+    pub orbit_los_m: f64,
+    /// True minus broadcast satellite clock, m.
+    pub sat_clock_error_m: f64,
+    /// The broadcast Klobuchar delay for this line of sight, m (`iono_m` minus this is the
+    /// residual after the broadcast correction).
+    pub iono_model_m: f64,
+    /// The receiver's Saastamoinen / Black-Eisner delay for this line of sight, m.
+    pub tropo_model_m: f64,
+    /// The reflected ray in force (scenario `[errors.multipath]`), or `None`.
+    pub reflection: Option<Reflection>,
+    /// Code error that ray gives a coherent early-minus-late DLL of 0.4 chip spacing on an
+    /// unfiltered signal (the multipath error envelope), m; not in `pseudorange_m`.
+    pub multipath_code_m: f64,
+}
+
+impl SatTruthRow {
+    /// What a receiver using the broadcast orbit, clock and atmosphere models is left with
+    /// (true minus modelled pseudorange), m: orbit on the line of sight, minus the clock error,
+    /// plus the ionosphere and troposphere residuals (multipath and noise excluded).
+    pub fn broadcast_residual_m(&self) -> f64 {
+        self.orbit_los_m - self.sat_clock_error_m
+            + (self.iono_m - self.iono_model_m)
+            + (self.tropo_m - self.tropo_model_m)
+    }
 }
 
 /// Truth of one antenna (one IF file).
@@ -166,11 +204,14 @@ pub fn write_satellite_csv(
         w,
         "t_rx_s,tow_rx_s,prn,range_m,pseudorange_m,carrier_phase_cycles,doppler_hz,\
          code_phase_chips,elevation_deg,azimuth_deg,cn0_dbhz,signal_on,iono_m,tropo_m,\
-         sat_clock_s,rx_clock_s,data_bit,tow_tx_s,sat_x_m,sat_y_m,sat_z_m,code_fault_m"
+         sat_clock_s,rx_clock_s,data_bit,tow_tx_s,sat_x_m,sat_y_m,sat_z_m,code_fault_m,\
+         orbit_radial_m,orbit_along_m,orbit_cross_m,orbit_los_m,sat_clock_error_m,\
+         iono_model_m,tropo_model_m,iono_residual_m,tropo_residual_m,broadcast_residual_m,\
+         mp_amplitude,mp_delay_chips,mp_phase_rad,multipath_code_m"
     )?;
     for r in rows {
         let s = r.sat_position.xyz_m;
-        writeln!(
+        write!(
             w,
             "{:.6},{:.9},{},{:.4},{:.4},{:.4},{:.4},{:.5},{:.4},{:.4},{:.2},{},{:.4},{:.4},{:.12e},{:.12e},{},{:.12},{:.4},{:.4},{:.4},{:.4}",
             r.t_rx_s,
@@ -195,6 +236,29 @@ pub fn write_satellite_csv(
             s.y,
             s.z,
             r.code_fault_m
+        )?;
+        let mp = r.reflection.unwrap_or(Reflection {
+            amplitude: 0.0,
+            delay_chips: 0.0,
+            phase_rad: 0.0,
+        });
+        writeln!(
+            w,
+            ",{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4}",
+            r.orbit_rac_m[0],
+            r.orbit_rac_m[1],
+            r.orbit_rac_m[2],
+            r.orbit_los_m,
+            r.sat_clock_error_m,
+            r.iono_model_m,
+            r.tropo_model_m,
+            r.iono_m - r.iono_model_m,
+            r.tropo_m - r.tropo_model_m,
+            r.broadcast_residual_m(),
+            mp.amplitude,
+            mp.delay_chips,
+            mp.phase_rad.rem_euclid(std::f64::consts::TAU),
+            r.multipath_code_m
         )?;
     }
     w.flush().map_err(|e| io_err(path, e))
