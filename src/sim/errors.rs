@@ -65,10 +65,12 @@ pub enum ErrorPreset {
     #[default]
     Ideal,
     /// Today's GPS: broadcast SISRE about 0.55 m, Klobuchar leaving 25 % of the delay, a
-    /// 6 cm zenith troposphere residual, moderate multipath.
+    /// 6 cm zenith troposphere residual, multipath of about 0.5 m (-24 dB at the horizon,
+    /// 0.2 dB/deg, 0.1 chip).
     Modern,
     /// The budget of Parkinson & Spilker (1996): ephemeris 2.1 m, clock 2.0 m, ionosphere
-    /// 50 % after Klobuchar, troposphere 0.25 m at the zenith, strong multipath.
+    /// 50 % after Klobuchar, troposphere 0.25 m at the zenith, multipath of about 1.4 m
+    /// (-20 dB at the horizon, 0.15 dB/deg, 0.15 chip).
     #[serde(rename = "seed-1996")]
     Seed1996,
 }
@@ -174,9 +176,9 @@ impl ErrorsConfig {
                 tropo_zenith_rms_m: 0.06,
                 tropo_humidity: 0.6,
                 multipath: Some(MultipathBudget {
-                    amplitude_db: -6.0,
-                    slope_db_per_deg: 0.15,
-                    delay_chips: 0.3,
+                    amplitude_db: -24.0,
+                    slope_db_per_deg: 0.2,
+                    delay_chips: 0.1,
                     phase_rate_hz: 0.01,
                     phase_rad: 0.0,
                     spread: true,
@@ -193,9 +195,9 @@ impl ErrorsConfig {
                 tropo_zenith_rms_m: 0.25,
                 tropo_humidity: 0.8,
                 multipath: Some(MultipathBudget {
-                    amplitude_db: -3.0,
-                    slope_db_per_deg: 0.1,
-                    delay_chips: 0.4,
+                    amplitude_db: -20.0,
+                    slope_db_per_deg: 0.15,
+                    delay_chips: 0.15,
                     phase_rate_hz: 0.01,
                     phase_rad: 0.0,
                     spread: true,
@@ -618,7 +620,7 @@ impl TruthAtmosphere {
         slant * Self::vertical_shape_m(p, lat, lon, t) * scale
     }
 
-    /// Zenith (hydrostatic, wet) delays, m, at `rx` and GPS time `t`.
+    /// Zenith (hydrostatic, wet plus the variation) delays, m, at `rx` and GPS time `t`.
     pub fn tropo_zenith_m(&self, rx: &Lla, t: GpsTime) -> (f64, f64) {
         let h = rx.height_m.clamp(-100.0, 9000.0);
         // Berg (1948) standard atmosphere.
@@ -630,9 +632,10 @@ impl TruthAtmosphere {
         let zhd = 0.002_276_8 * pressure_hpa
             / (1.0 - 0.002_66 * (2.0 * rx.lat_rad).cos() - 0.000_28 * h * 1e-3);
         let ts = t.week() as f64 * 604_800.0 + t.tow_s();
-        let zwd = (0.002_277 * (1255.0 / temp_k + 0.05) * e_hpa
-            + self.tropo_zenith_rms_m * self.tropo_process.at(ts))
-        .max(0.0);
+        // The variation stands for the whole model residual (pressure and humidity), so the
+        // wet part may go below zero; the total slant delay is kept non-negative.
+        let zwd = 0.002_277 * (1255.0 / temp_k + 0.05) * e_hpa
+            + self.tropo_zenith_rms_m * self.tropo_process.at(ts);
         (zhd, zwd)
     }
 
@@ -642,7 +645,7 @@ impl TruthAtmosphere {
             return 0.0;
         }
         let (zhd, zwd) = self.tropo_zenith_m(rx, t);
-        zhd * niell_hydrostatic(elevation_rad) + zwd * niell_wet(elevation_rad)
+        (zhd * niell_hydrostatic(elevation_rad) + zwd * niell_wet(elevation_rad)).max(0.0)
     }
 }
 

@@ -67,9 +67,9 @@
 //! # tropo_zenith_rms_m = 0.06     # zenith wet delay variation RMS, m
 //! # tropo_humidity = 0.6          # relative humidity of the truth troposphere
 //! # [errors.multipath]            # one reflected ray per satellite, added to the IF
-//! # amplitude_db = -6.0           # at 0 deg elevation, falling by slope_db_per_deg
-//! # slope_db_per_deg = 0.15
-//! # delay_chips = 0.3
+//! # amplitude_db = -24.0          # at 0 deg elevation, falling by slope_db_per_deg
+//! # slope_db_per_deg = 0.2
+//! # delay_chips = 0.1
 //! # phase_rate_hz = 0.01          # relative carrier phase rate; phase_rad at the start
 //! # spread = true                 # per-satellite random delay/rate factors and start phase
 //! # enabled = false               # multipath off whatever the preset
