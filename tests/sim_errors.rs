@@ -207,11 +207,14 @@ fn modern_residuals_match_their_stated_rms() {
     }
 }
 
+/// (receiver time s, code error m, carrier error cycles).
+type ErrorSample = (f64, f64, f64);
+
 /// Track every satellite of `sc` from its true start state; per satellite, at every 10 ms
 /// epoch after `from_s` while bit-synchronised (narrow correlator): (receiver time, code
 /// error m (positive: the replica late, a longer pseudorange), carrier error cycles (range
 /// sense, arbitrary constant)).
-fn errors(sc: &Scenario, from_s: f64) -> Vec<(Prn, Vec<(f64, f64, f64)>)> {
+fn errors(sc: &Scenario, from_s: f64) -> Vec<(Prn, Vec<ErrorSample>)> {
     let (mem, truth) = simulate_in_memory(sc).unwrap();
     let fs = mem.sample_rate_hz;
     let ant = &truth.antennas[0];
@@ -231,7 +234,7 @@ fn errors(sc: &Scenario, from_s: f64) -> Vec<(Prn, Vec<(f64, f64, f64)>)> {
         .collect();
     let mut src = mem.open("multipath").unwrap();
     let mut runner = Runner::new(&ChannelConfig::new(fs), &inits).unwrap();
-    let mut out: Vec<(Prn, Vec<(f64, f64, f64)>)> =
+    let mut out: Vec<(Prn, Vec<ErrorSample>)> =
         rows.iter().map(|r| (r[0].prn, Vec::new())).collect();
     let epoch_samples = (fs * 0.01).round() as u64;
     runner
