@@ -717,17 +717,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn envelope_matches_the_closed_form_in_phase() {
-        // In phase, delay beyond half the spacing and below 1 - d/2: error = a d/2 / (1 + a).
+    fn envelope_matches_the_closed_forms() {
+        // Early-late spacing d = 0.4 (h = 0.2). Short delay (the reflected ray's early and
+        // late correlators straddle its peak, tau > delay - h): error = a delay / (1 + a).
         let a = 0.5;
-        let e = multipath_code_error_chips(a, 0.5, 0.0, 0.4);
-        assert!((e - a * 0.2 / (1.0 + a)).abs() < 1e-9, "{e}");
-        // Short delay: error = a delay / (1 + a).
         let e = multipath_code_error_chips(a, 0.1, 0.0, 0.4);
         assert!((e - a * 0.1 / (1.0 + a)).abs() < 1e-9, "{e}");
-        // Out of phase: error = -a d/2 / (1 - a).
+        let e = multipath_code_error_chips(a, 0.25, 0.0, 0.4);
+        assert!((e - a * 0.25 / (1.0 + a)).abs() < 1e-9, "{e}");
+        // Longer delay (both on the reflected ray's rising slope): error = +-a h.
+        let e = multipath_code_error_chips(a, 0.5, 0.0, 0.4);
+        assert!((e - a * 0.2).abs() < 1e-9, "{e}");
         let e = multipath_code_error_chips(a, 0.5, PI, 0.4);
-        assert!((e + a * 0.2 / (1.0 - a)).abs() < 1e-9, "{e}");
+        assert!((e + a * 0.2).abs() < 1e-9, "{e}");
+        // Beyond 1 + h the reflection no longer reaches the correlators.
+        let e = multipath_code_error_chips(a, 1.3, 0.0, 0.4);
+        assert!(e.abs() < 1e-9, "{e}");
     }
 
     #[test]
