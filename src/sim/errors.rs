@@ -14,7 +14,7 @@
 //!   metres). Each is `sigma * g(t)` with `g` a sum of [`N_HARMONICS`] cosines of periods
 //!   between 2 h and 12 h and random phases, amplitude `sqrt(2 / N)`: zero mean and unit RMS
 //!   over the ensemble, slowly varying (what a broadcast ephemeris fit leaves).
-//!   The SISRE that results is `sqrt((sigma_R - ... )^2 ...)`: [`ErrorBudget::sisre_m`].
+//!   The SISRE that results is [`ErrorBudget::sisre_m`].
 //! - Ionosphere: a thin shell at [`IONO_SHELL_HEIGHT_M`] with the exact spherical pierce point
 //!   and mapping `1 / sqrt(1 - (Re cos E / (Re + h))^2)`; the vertical delay at the pierce
 //!   point has the shape of the ICD's model (night floor 5 ns plus a half-cosine in local time,
