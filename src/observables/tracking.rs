@@ -344,18 +344,34 @@ pub const DOPPLER_FIT_EPOCHS: usize = 4;
 /// Slope at the newest point of the least-squares quadratic through `points` (sample, phase
 /// in cycles), Hz; `None` for fewer than three points.
 fn endpoint_rate_hz(points: &VecDeque<(SampleIndex, f64)>, fs_hz: f64) -> Option<f64> {
-    let &(last_sample, last_phase) = points.back()?;
-    if points.len() < 3 {
-        return None;
-    }
-    // Normal equations of phi - phi_last = a + b t + c t^2, t in s before the newest point.
+    let &(last_sample, _) = points.back()?;
+    fit_endpoint_slope(
+        points
+            .iter()
+            .map(|&(sample, phase)| (-((last_sample - sample) as f64) / fs_hz, phase)),
+    )
+}
+
+/// Slope at `t = 0` of the least-squares quadratic through `(t, value)` points (`t` in s,
+/// the newest point at 0); `None` for fewer than three points. The Doppler estimator of the
+/// observables: a filter that models a Doppler exactly applies it to its own predicted
+/// ranges at the same epochs (under a jerk `j` it is `0.0078 s^2 x j` off the instantaneous
+/// rate over 4 epochs at 10 Hz).
+pub fn fit_endpoint_slope(points: impl Iterator<Item = (f64, f64)>) -> Option<f64> {
+    // Normal equations of y - y_0 = a + b t + c t^2 (y_0 the first value, for precision).
     let mut m = nalgebra::Matrix3::<f64>::zeros();
     let mut v = nalgebra::Vector3::<f64>::zeros();
-    for &(sample, phase) in points {
-        let t = -((last_sample - sample) as f64) / fs_hz;
+    let mut first = None;
+    let mut n = 0;
+    for (t, y) in points {
+        let y0 = *first.get_or_insert(y);
         let row = nalgebra::Vector3::new(1.0, t, t * t);
         m += row * row.transpose();
-        v += row * (phase - last_phase);
+        v += row * (y - y0);
+        n += 1;
+    }
+    if n < 3 {
+        return None;
     }
     let x = m.lu().solve(&v)?;
     Some(x[1])

@@ -53,7 +53,7 @@ use crate::atmosphere::AtmosphereModel;
 use crate::deep::coupling::{LooseFix, SatMeasurement};
 use crate::deep::ekf::{Ekf, EkfConfig, EkfInit, EkfSnapshot, GateCounts, InitialUncertainty, POS};
 use crate::deep::oscillator::Oscillator;
-use crate::frames::{Body, Ned, Position, Rotation};
+use crate::frames::{Body, Ned, Position, Rotation, Vector};
 use crate::inertial::align::{self, AlignConfig, HeadingSource, SensorSigmas, Stillness};
 use crate::inertial::imu::{ImuErrorConfig, ImuSample};
 use crate::inertial::imu_file::{ImuClock, ImuFile, ImuMounting, ImuStamp};
@@ -61,6 +61,7 @@ use crate::inertial::strapdown::NavState;
 use crate::io::rinex::nav::NavFile;
 use crate::navdata::lnav::NavEvent;
 use crate::navdata::{EphemerisStore, IonoParams};
+use crate::observables::tracking::{fit_endpoint_slope, DOPPLER_FIT_EPOCHS};
 use crate::observables::ObservationEpoch;
 use crate::pvt::{model, PvtConfig, PvtSolution};
 use crate::signal::{Prn, CA_CHIP_RATE_HZ, L1_WAVELENGTH_M};
@@ -84,10 +85,11 @@ pub const MOTION_WINDOW_S: f64 = 0.5;
 pub const SIDESLIP_SIGMA_RAD: f64 = 0.035;
 /// Yaw 1-sigma while the heading is unknown, rad.
 pub const UNKNOWN_YAW_SIGMA_RAD: f64 = 1.0;
-/// Range-rate 1-sigma at 45 dB-Hz, m/s (scaled by 10^((45 - C/N0) / 20)): about three
-/// times the PLL's thermal frequency jitter at 45 dB-Hz (0.015 m/s measured on drive.toml),
-/// for the vehicle dynamics the loop follows with a lag.
-pub const RANGE_RATE_SIGMA_45_M_S: f64 = 0.05;
+/// Range-rate 1-sigma at 45 dB-Hz, m/s (scaled by 10^((45 - C/N0) / 20)): the Doppler's
+/// error after the common clock term is removed measured 0.018 m/s RMS on drive.toml; the
+/// Doppler fit's bias under jerk is modelled ([`InsDriver::doppler_fit_bias_m_s`]), not in
+/// this sigma.
+pub const RANGE_RATE_SIGMA_45_M_S: f64 = 0.025;
 /// C/N0 assumed for a satellite whose observation carries none, dB-Hz.
 const DEFAULT_CN0_DBHZ: f64 = 40.0;
 /// Observation interval assumed before two epochs have been seen, s.
@@ -172,6 +174,13 @@ pub struct InsDriver<'a> {
     carry: Option<ImuSample>,
     ekf: Option<Ekf>,
     yaw_pending: bool,
+    /// IMU times of the last epochs (the Doppler fit's span), the INS acceleration (ECEF,
+    /// from its velocity between samples, so free of the updates' corrections) over that span,
+    /// the last INS velocity, and per PRN the epochs in a row with a Doppler and no slip.
+    history: std::collections::VecDeque<f64>,
+    accel: std::collections::VecDeque<(f64, f64, Vector3<f64>)>,
+    last_velocity: Option<Vector3<f64>>,
+    doppler_run: [usize; 256],
     /// IMU time and GNSS velocity (ECEF) of the fix that starts the in-motion window.
     motion_anchor: Option<(f64, Vector3<f64>)>,
     pending: Option<ObservationEpoch>,
@@ -229,6 +238,10 @@ impl<'a> InsDriver<'a> {
             ekf: None,
             yaw_pending: false,
             motion_anchor: None,
+            history: std::collections::VecDeque::with_capacity(DOPPLER_FIT_EPOCHS),
+            accel: std::collections::VecDeque::new(),
+            last_velocity: None,
+            doppler_run: [0; 256],
             pending: None,
             clock_offset_m: 0.0,
             next_nav_s: f64::NEG_INFINITY,
@@ -301,12 +314,13 @@ impl<'a> InsDriver<'a> {
             return;
         }
         let updated = match self.mode {
-            Mode::Tight => self.update_tight(e, t_gps),
-            _ => sol.is_some_and(|s| self.update_loose(s, e)),
+            Mode::Tight => self.update_tight(e, t_gps, tau),
+            _ => sol.is_some_and(|s| self.update_loose(s, e, tau)),
         };
         if updated {
             self.report.epochs_updated += 1;
         }
+        self.remember_epoch(e, tau);
         if self.yaw_pending {
             if let Some(s) = sol {
                 self.resolve_yaw(s);
@@ -567,6 +581,11 @@ impl<'a> InsDriver<'a> {
                     self.uncovered(format!("sample at {:.3} s refused by the filter", a.t_s));
                     return false;
                 }
+                let v = k.nav_state().velocity_m_s.xyz;
+                if let Some(prev) = self.last_velocity.replace(v) {
+                    self.accel
+                        .push_back((a.t_s - a.dt_s, a.t_s, (v - prev) / a.dt_s));
+                }
                 self.emit_due(a.t_s);
             }
             if let Some(b) = rest {
@@ -671,22 +690,34 @@ impl<'a> InsDriver<'a> {
             .then_some(cov)
     }
 
-    fn update_loose(&mut self, s: &PvtSolution, e: &ObservationEpoch) -> bool {
+    fn update_loose(&mut self, s: &PvtSolution, e: &ObservationEpoch, tau: f64) -> bool {
         let Some([pos_cov, vel_cov]) = self.fix_covariance(s, e) else {
             return false;
         };
+        // The solver's velocity carries the Doppler fit's bias of every satellite (when all
+        // come from full runs, which a fix after a slip may not: then the bias is left in).
+        let full = e
+            .sats
+            .iter()
+            .all(|o| self.doppler_run[usize::from(o.prn.0)] + 1 >= DOPPLER_FIT_EPOCHS);
+        let fit_bias = self
+            .doppler_fit_bias_m_s(tau)
+            .filter(|_| full)
+            .unwrap_or_else(Vector3::zeros);
         let Some(k) = self.ekf.as_mut() else {
             return false;
         };
         let fix = LooseFix {
             position: s.position,
             position_cov_m2: pos_cov,
-            velocity: s.velocity_m_s.map(|v| (v, vel_cov)),
+            velocity: s
+                .velocity_m_s
+                .map(|v| (Vector::from_vec(v.xyz - fit_bias), vel_cov)),
         };
         k.update_loose(&fix).is_ok()
     }
 
-    fn update_tight(&mut self, e: &ObservationEpoch, t_gps: GpsTime) -> bool {
+    fn update_tight(&mut self, e: &ObservationEpoch, t_gps: GpsTime, tau: f64) -> bool {
         let Some(k) = self.ekf.as_ref() else {
             return false;
         };
@@ -707,6 +738,7 @@ impl<'a> InsDriver<'a> {
             tropo_mapping: self.pvt.tropo_mapping,
         };
         let clock_m = snap.clock_bias_m + self.clock_offset_m;
+        let fit_bias = self.doppler_fit_bias_m_s(tau);
         let mut meas: Vec<SatMeasurement> = Vec::with_capacity(e.sats.len());
         let mut residuals: Vec<f64> = Vec::with_capacity(e.sats.len());
         for o in &e.sats {
@@ -725,11 +757,17 @@ impl<'a> InsDriver<'a> {
                 continue;
             }
             residuals.push(o.pseudorange_m - pred.pseudorange_m);
+            let bias = match &fit_bias {
+                Some(b) if self.doppler_run[usize::from(o.prn.0)] + 1 >= DOPPLER_FIT_EPOCHS => {
+                    -(sat.position.xyz_m - ant).normalize().dot(b)
+                }
+                _ => 0.0,
+            };
             meas.push(SatMeasurement {
                 sat,
                 pseudorange_m: o.pseudorange_m - pred.iono_m - pred.tropo_m - self.clock_offset_m,
                 pseudorange_sigma_m: self.pseudorange_sigma_m(o.cn0_dbhz),
-                range_rate_m_s: o.doppler_hz.map(|d| -L1_WAVELENGTH_M * d),
+                range_rate_m_s: o.doppler_hz.map(|d| -L1_WAVELENGTH_M * d - bias),
                 range_rate_sigma_m_s: Self::range_rate_sigma_m_s(o.cn0_dbhz),
             });
         }
@@ -751,6 +789,70 @@ impl<'a> InsDriver<'a> {
             return false;
         };
         k.update_tight(&meas).is_ok_and(|u| u.accepted > 0)
+    }
+
+    /// Keep this epoch's IMU time and the Doppler runs; the INS velocity after the update
+    /// starts the next acceleration interval.
+    fn remember_epoch(&mut self, e: &ObservationEpoch, tau: f64) {
+        let Some(k) = self.ekf.as_ref() else {
+            return;
+        };
+        self.last_velocity = Some(k.nav_state().velocity_m_s.xyz);
+        if self
+            .history
+            .back()
+            .is_some_and(|t| tau - t > 2.5 * self.interval_s)
+        {
+            self.history.clear();
+        }
+        if self.history.len() == DOPPLER_FIT_EPOCHS - 1 {
+            self.history.pop_front();
+        }
+        self.history.push_back(tau);
+        if let Some(&first) = self.history.front() {
+            while self.accel.front().is_some_and(|a| a.1 <= first) {
+                self.accel.pop_front();
+            }
+        }
+        let mut seen = [false; 256];
+        for o in &e.sats {
+            seen[usize::from(o.prn.0)] = o.doppler_hz.is_some() && o.lli == 0;
+        }
+        for (run, seen) in self.doppler_run.iter_mut().zip(seen) {
+            *run = if seen { *run + 1 } else { 0 };
+        }
+    }
+
+    /// What the observables' Doppler fit ([`fit_endpoint_slope`] over
+    /// [`DOPPLER_FIT_EPOCHS`] epochs) makes of the antenna's own motion at IMU time `tau`, as
+    /// a velocity (ECEF, m/s) minus the instantaneous one: the fit's bias under jerk (0.77 m/s
+    /// at 10 g/s). It is linear in the trajectory and zero for a quadratic, so it is the fit
+    /// applied to `D(t) = r(t) - r(0) - v(0) t = int_t^0 (s - t) a(s) ds` with the INS
+    /// acceleration `a`; a range rate along the unit line of sight `u` (antenna to satellite)
+    /// is off by `-u . B` (the satellite's own motion is fitted exactly). `None` before
+    /// [`DOPPLER_FIT_EPOCHS`] epochs in a row.
+    fn doppler_fit_bias_m_s(&self, tau: f64) -> Option<Vector3<f64>> {
+        if self.history.len() + 1 < DOPPLER_FIT_EPOCHS {
+            return None;
+        }
+        let d = |t_i: f64| -> Vector3<f64> {
+            self.accel
+                .iter()
+                .filter(|(a, b, _)| *a >= t_i - 1e-9 && *b <= tau + 1e-9)
+                .map(|(a, b, acc)| acc * ((0.5 * (a + b) - t_i) * (b - a)))
+                .sum()
+        };
+        let ds: Vec<(f64, Vector3<f64>)> = self
+            .history
+            .iter()
+            .map(|&t| (t - tau, d(t)))
+            .chain(std::iter::once((0.0, Vector3::zeros())))
+            .collect();
+        let mut b = Vector3::zeros();
+        for axis in 0..3 {
+            b[axis] = fit_endpoint_slope(ds.iter().map(|(t, v)| (*t, v[axis])))?;
+        }
+        Some(b)
     }
 
     fn healthy(&self, prn: Prn) -> bool {
