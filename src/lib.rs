@@ -16,6 +16,7 @@ pub mod navdata;
 pub mod observables;
 pub mod pvt;
 pub mod receiver;
+pub mod rtk;
 pub mod report;
 pub mod signal;
 pub mod sim;
