@@ -13,6 +13,7 @@ pub mod allan;
 pub mod demo;
 pub mod info;
 pub mod process;
+pub mod rtk;
 pub mod simulate;
 pub mod solve;
 pub mod source_args;
@@ -72,6 +73,8 @@ pub enum Command {
         about = "Process a sample file end to end: acquisition, tracking, navigation data, PVT, outputs", after_help = OUTPUT_RULE
     )]
     Process(process::ProcessArgs),
+    #[command(about = "RTK: relative positioning of a rover against a base (double differences, float filter, LAMBDA)", after_help = OUTPUT_RULE)]
+    Rtk(rtk::RtkArgs),
     #[command(about = "Single-point positioning from RINEX observation and navigation files", after_help = OUTPUT_RULE)]
     Solve(solve::SolveArgs),
     #[command(about = "Simulate a scenario: IF samples, truth CSV and SigMF metadata", after_help = OUTPUT_RULE)]
@@ -107,6 +110,7 @@ fn run(command: Command) -> Result<Outcome, CliError> {
         Command::Info(args) => info::run(args),
         Command::Demo(args) => demo::run(args),
         Command::Process(args) => process::run(args),
+        Command::Rtk(args) => rtk::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Track(args) => track::run(args),

@@ -428,7 +428,12 @@ pub fn bootstrap_success(d: &[f64]) -> f64 {
 pub struct ArConfig {
     /// Ratio of the second-best to the best squared norm a fix must reach (default 3).
     pub ratio_threshold: f64,
-    /// Bootstrapped success rate a (sub)set must reach before it is searched (default 0.999).
+    /// Bootstrapped success rate the full set must reach besides the ratio test (default 0:
+    /// the ratio test alone decides, as in RTKLIB; the bootstrapped rate is a lower bound
+    /// and is pessimistic for the first epochs of an L1-only float solution).
+    pub min_success_rate_full: f64,
+    /// Bootstrapped success rate a partial set must reach before it is searched (default
+    /// 0.999).
     pub min_success_rate: f64,
     /// Fewest ambiguities a partial fix may hold (default 4).
     pub min_fixed: usize,
@@ -438,6 +443,7 @@ impl Default for ArConfig {
     fn default() -> Self {
         ArConfig {
             ratio_threshold: 3.0,
+            min_success_rate_full: 0.0,
             min_success_rate: 0.999,
             min_fixed: 4,
         }
@@ -465,11 +471,14 @@ pub struct ValidatedFix {
 pub enum ArOutcome {
     Fixed(ValidatedFix),
     /// No (sub)set passed; `ratio` of the full set (NaN if it could not be searched).
-    Float { ratio: f64 },
+    Float {
+        ratio: f64,
+    },
 }
 
-/// Validated ambiguity resolution with partial fixing: the full set is searched first; if its
-/// ratio fails (or its success rate is too low), the largest trailing subset of the
+/// Validated ambiguity resolution with partial fixing: the full set is searched first and
+/// fixed when its ratio passes (and its success rate reaches `min_success_rate_full`); if not,
+/// the largest trailing subset of the
 /// decorrelated ambiguities whose bootstrapped success rate reaches `min_success_rate` is
 /// searched and fixed if its ratio passes (Teunissen, Joosten, Tiberius, "A comparison of
 /// TCAR, CIR and LAMBDA GNSS ambiguity resolution", ION GPS 2002: PAR on the decorrelated
@@ -485,7 +494,7 @@ pub fn resolve(a: &[f64], q: &[f64], config: &ArConfig) -> Result<ArOutcome, Lam
         let sr = bootstrap_success(&dec.d);
         let (cands, norms) = dec.search_tail(n, 2)?;
         full_ratio = ratio_of(&norms);
-        if full_ratio >= config.ratio_threshold && sr >= config.min_success_rate {
+        if full_ratio >= config.ratio_threshold && sr >= config.min_success_rate_full {
             let rows: Vec<Vec<f64>> = (0..n).map(|k| dec.z_column(k)).collect();
             return Ok(ArOutcome::Fixed(ValidatedFix {
                 rows,
@@ -536,7 +545,9 @@ mod tests {
     fn textbook_case() {
         // de Jonge & Tiberius (1996): best (5, 3, 4), second (6, 4, 4).
         let a = [5.45, 3.10, 2.97];
-        let q = [6.290, 5.978, 0.544, 5.978, 6.292, 2.340, 0.544, 2.340, 6.288];
+        let q = [
+            6.290, 5.978, 0.544, 5.978, 6.292, 2.340, 0.544, 2.340, 6.288,
+        ];
         let s = lambda(&a, &q, 2).unwrap();
         assert_eq!(s.candidates[0], vec![5.0, 3.0, 4.0]);
         assert_eq!(s.candidates[1], vec![6.0, 4.0, 4.0]);

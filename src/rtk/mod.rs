@@ -8,4 +8,6 @@
 //! Units: metres, cycles (L1), seconds.
 //! References: see each module.
 
+pub mod dd;
+pub mod filter;
 pub mod lambda;
