@@ -14,7 +14,10 @@ fn numbers(v: &serde_json::Value, what: &str) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("{what}: expected an array"))
         .iter()
-        .map(|x| x.as_f64().unwrap_or_else(|| panic!("{what}: expected numbers")))
+        .map(|x| {
+            x.as_f64()
+                .unwrap_or_else(|| panic!("{what}: expected numbers"))
+        })
         .collect()
 }
 
