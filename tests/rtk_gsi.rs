@@ -243,3 +243,57 @@ fn gsi_dgps_is_metre_level_and_never_fixed() {
     // remove the ionosphere and orbit errors.
     assert!(h < 1.0, "DGPS horizontal RMS {h} m");
 }
+
+/// A 5-cycle slip (0.95 m, below the code-minus-carrier threshold, no LLI) put into one
+/// rover satellite's phase half-way through: the post-fit gate must catch it, and no fixed
+/// epoch may move more than the wrong-fix threshold (10 cm) from the reference.
+#[test]
+fn gsi_unflagged_slip_is_caught_without_a_wrong_fix() {
+    use gnssrx::frames::{Ecef, Position};
+    use gnssrx::io::rinex::nav::read_nav;
+    use gnssrx::io::rinex::obs::read_obs;
+    use gnssrx::rtk::dd::match_epochs;
+    use gnssrx::rtk::filter::{FixStatus, RtkConfig, RtkFilter};
+    let (Some(b), Some(r), Some(n)) = (
+        shared_testdata("rinex/gsi/30400920.05o"),
+        shared_testdata("rinex/gsi/07590920.05o"),
+        shared_testdata("rinex/gsi/07590920.05n"),
+    ) else {
+        return;
+    };
+    let base = read_obs(&b).unwrap();
+    let mut rover = read_obs(&r).unwrap();
+    let store = read_nav(&n).unwrap().store();
+    let slipped = rover.epochs[60].sats[1].prn;
+    for e in &mut rover.epochs[60..] {
+        for s in &mut e.sats {
+            if s.prn == slipped {
+                s.carrier_phase_cycles = s.carrier_phase_cycles.map(|p| p + 5.0);
+            }
+        }
+    }
+    let rb = BASE_ECEF_M;
+    let mut filter =
+        RtkFilter::new(RtkConfig::default(), Position::new(rb[0], rb[1], rb[2])).unwrap();
+    let refp = Position::<Ecef>::new(
+        ROVER_REFERENCE_ECEF_M[0],
+        ROVER_REFERENCE_ECEF_M[1],
+        ROVER_REFERENCE_ECEF_M[2],
+    );
+    let (mut fixed, mut wrong) = (0, 0);
+    for p in match_epochs(&base.epochs, &rover.epochs, 0.025) {
+        if let Ok(s) = filter.step(&base.epochs[p.base], &rover.epochs[p.rover], &store) {
+            if s.status == FixStatus::Fixed {
+                fixed += 1;
+                if s.rover.distance_m(&refp) > 0.10 {
+                    wrong += 1;
+                }
+            }
+        }
+    }
+    let c = filter.counters;
+    eprintln!("slip on {slipped:?} at epoch 60: {fixed} fixed, {wrong} wrong, counters {c:?}");
+    assert!(c.slips_residual >= 1, "the slip was not detected: {c:?}");
+    assert_eq!(wrong, 0, "wrong fixes after an unflagged slip");
+    assert!(fixed >= 100, "only {fixed} fixed epochs");
+}

@@ -287,6 +287,12 @@ pub fn run(args: RtkArgs) -> Result<Outcome, CliError> {
     let filter_start = Instant::now();
     let mut sols: Vec<RtkSolution> = Vec::with_capacity(pairs.len());
     for p in &pairs {
+        let power_failure = |f: &crate::io::rinex::obs::ObsFile, i: usize| {
+            f.epoch_info.get(i).is_some_and(|e| e.flag == 1)
+        };
+        if power_failure(&base, p.base) || power_failure(&rover, p.rover) {
+            filter.reset_ambiguities();
+        }
         match filter.step(&base.epochs[p.base], &rover.epochs[p.rover], &store) {
             Ok(s) => sols.push(s),
             Err(e) => eprintln!(

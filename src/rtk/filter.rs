@@ -14,7 +14,8 @@
 //! Measurements: double-differenced code (m) and phase (m), weighted by elevation:
 //! sigma^2 = a^2 + b^2 / sin^2(el) per receiver and satellite (a = b = 3 mm for phase, the
 //! code 100 times that), the reference satellite's variance shared by all rows.
-//! Cycle slips reset a satellite's ambiguity: LLI bit 0 on either receiver, an outage longer
+//! Cycle slips reset a satellite's ambiguity: LLI bit 0 on either receiver (a power failure,
+//! RINEX epoch flag 1, resets all: [`RtkFilter::reset_ambiguities`]), an outage longer
 //! than `max_outage_s`, a jump of code-minus-carrier, a phase change that disagrees with the
 //! Doppler (when both receivers give Doppler), and a post-fit phase residual beyond the gate.
 //! A phase with an unresolved half cycle (LLI bit 1) is not used.
@@ -278,6 +279,8 @@ pub enum RtkNoSolution {
 /// Counters of what the filter did, for the summary.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RtkCounters {
+    /// Epochs after which every ambiguity was reset (RINEX epoch flag 1).
+    pub power_failures: usize,
     pub slips_lli: usize,
     pub slips_outage: usize,
     pub slips_cmc: usize,
@@ -299,6 +302,7 @@ struct LastObs {
 }
 
 /// The RTK filter for one base-rover pair.
+#[derive(Clone)]
 pub struct RtkFilter {
     config: RtkConfig,
     base: ReceiverPoint,
@@ -383,6 +387,15 @@ impl RtkFilter {
 
     pub fn config(&self) -> &RtkConfig {
         &self.config
+    }
+
+    /// Forget every ambiguity (a receiver reported a power failure: RINEX epoch flag 1).
+    pub fn reset_ambiguities(&mut self) {
+        self.counters.power_failures += 1;
+        for k in 0..MAX_PRN {
+            self.reset_ambiguity(k);
+        }
+        self.consecutive_fixes = 0;
     }
 
     fn reset_ambiguity(&mut self, k: usize) {

@@ -77,6 +77,20 @@ pub struct ObsHeader {
 pub struct ObsFile {
     pub header: ObsHeader,
     pub epochs: Vec<ObservationEpoch>,
+    /// The epoch line's flag and receiver clock offset of each epoch in `epochs` (same
+    /// length and order).
+    pub epoch_info: Vec<EpochInfo>,
+}
+
+/// What an epoch line says besides time and satellites (RINEX 2.11 A.1, 3.05 Table A3).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpochInfo {
+    /// Epoch flag: 0 OK, 1 power failure between the previous epoch and this one (every
+    /// phase may have slipped). Epochs with flags 2-6 carry no observations and are not kept.
+    pub flag: u8,
+    /// Receiver clock offset, s (version 2 F12.9 in columns 69-80, version 3 F15.12 in
+    /// columns 42-56), when written; a field that is not a number is read as absent.
+    pub clock_offset_s: Option<f64>,
 }
 
 /// Read the RINEX observation file at `path`, stopping at the first damaged record.
@@ -142,9 +156,13 @@ pub fn parse_obs_with(
         v3: header.version >= 3.0,
         n_types: header.gps_obs_types.len(),
     };
-    let epochs = p.epochs(&map, layout)?;
+    let (epochs, epoch_info) = p.epochs(&map, layout)?;
     Ok(Recovered {
-        value: ObsFile { header, epochs },
+        value: ObsFile {
+            header,
+            epochs,
+            epoch_info,
+        },
         skipped: p.skipped,
     })
 }
@@ -212,6 +230,8 @@ struct EpochHead {
     /// 0-based index of the epoch line.
     line: usize,
     flag: u8,
+    /// Receiver clock offset, s, when the epoch line gives one.
+    clock_offset_s: Option<f64>,
     /// Satellites (flags 0, 1, 6) or special records (flags 2-5) that follow.
     count: usize,
     /// Epoch time; `None` only for an event (flags 2-5) with blank time fields.
@@ -692,9 +712,16 @@ impl<'a> Parser<'a> {
         } else {
             Some(self.epoch_time(n, year_at, year_w)?)
         };
+        let clock_at = if layout.v3 { 41 } else { 68 };
+        let clock_offset_s = col(line, clock_at, 15)
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite());
         let mut head = EpochHead {
             line: n,
             flag,
+            clock_offset_s,
             count,
             t,
             sats: Vec::new(),
@@ -871,8 +898,14 @@ impl<'a> Parser<'a> {
     }
 
     /// All epochs after the header.
-    fn epochs(&mut self, map: &ObsMap, layout: Layout) -> Result<Vec<ObservationEpoch>, ObsError> {
+    #[allow(clippy::type_complexity)]
+    fn epochs(
+        &mut self,
+        map: &ObsMap,
+        layout: Layout,
+    ) -> Result<(Vec<ObservationEpoch>, Vec<EpochInfo>), ObsError> {
         let mut out = Vec::new();
+        let mut info = Vec::new();
         let mut fields = vec![Field::default(); layout.n_types];
         let lps = layout.lines_per_sat();
         let end = self.lines.len();
@@ -1002,7 +1035,13 @@ impl<'a> Parser<'a> {
                 self.damaged(e, dropped)?;
             }
             if head.flag != 6 && !all_bad {
-                out.extend(epoch);
+                if let Some(e) = epoch {
+                    out.push(e);
+                    info.push(EpochInfo {
+                        flag: head.flag,
+                        clock_offset_s: head.clock_offset_s,
+                    });
+                }
             }
             if let Some(x) = extra {
                 if let Err(e) = self.epoch_head(x, layout) {
@@ -1011,7 +1050,7 @@ impl<'a> Parser<'a> {
             }
             i = next;
         }
-        Ok(out)
+        Ok((out, info))
     }
 }
 
@@ -1268,6 +1307,38 @@ mod tests {
         t.push_str("  55923622.160    24767686.375\n\n");
         t.push_str("        -1.000    21000000.000\n\n");
         t
+    }
+
+    #[test]
+    fn epoch_flag_and_clock_offset_are_kept() {
+        let mut t = String::from(
+            "     2.10           OBSERVATION DATA    G (GPS)             RINEX VERSION / TYPE
+     2    C1    L1                                          # / TYPES OF OBSERV
+                                                            END OF HEADER
+",
+        );
+        t.push_str(&format!(
+            "{:<68}{:12.9}\n",
+            " 05  4  2  0  0  0.0000000  0  1G03", 1.23456e-4
+        ));
+        t.push_str("  20000000.000    10000000.000\n");
+        t.push_str(" 05  4  2  0  0 30.0000000  1  1G03\n");
+        t.push_str("  20000001.000    10000005.000\n");
+        let f = parse_obs(&t, Path::new("t.05o")).unwrap();
+        assert_eq!(f.epochs.len(), 2);
+        assert_eq!(
+            f.epoch_info,
+            vec![
+                EpochInfo {
+                    flag: 0,
+                    clock_offset_s: Some(1.23456e-4)
+                },
+                EpochInfo {
+                    flag: 1,
+                    clock_offset_s: None
+                }
+            ]
+        );
     }
 
     #[test]
