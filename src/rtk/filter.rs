@@ -335,6 +335,8 @@ struct DdSystem {
     r: DMatrix<f64>,
     /// PRN index of each phase row's satellite.
     phase_sats: Vec<usize>,
+    /// PRN index of the reference satellite.
+    ref_k: usize,
     n_phase: usize,
 }
 
@@ -608,18 +610,46 @@ impl RtkFilter {
             // Post-fit residuals of the phase rows.
             let post = self.dd_system(sats, rover.t_rx, use_phase, &excluded);
             let Some(post) = post else { break };
-            let mut worst: Option<(usize, f64)> = None;
-            for i in 0..post.n_phase {
-                let sigma = post.r[(i, i)].sqrt();
-                let z = post.v[i].abs() / sigma;
-                if z > cfg.phase_gate_sigma
+            let tripped = (0..post.n_phase).any(|i| {
+                post.v[i].abs() / post.r[(i, i)].sqrt() > cfg.phase_gate_sigma
                     && post.v[i].abs() > 0.05
-                    && worst.is_none_or(|w| z > w.1)
-                {
-                    worst = Some((post.phase_sats[i], z));
+            });
+            if !tripped {
+                break;
+            }
+            // Which satellite slipped? A slip of the reference moves every row, so each
+            // satellite of the phase rows and the reference is tried in turn: the one whose
+            // exclusion leaves the smallest normalised phase residuals is taken.
+            let mut cands = post.phase_sats.clone();
+            cands.push(post.ref_k);
+            let active0 = self.active;
+            let mut best: Option<(usize, f64)> = None;
+            for &k in &cands {
+                self.x.copy_from(&x0);
+                self.p.copy_from(&p0);
+                self.active = active0;
+                self.reset_ambiguity(k);
+                let mut ex = excluded.clone();
+                ex.push(k);
+                let Some(trial) = self.dd_system(sats, rover.t_rx, use_phase, &ex) else {
+                    continue;
+                };
+                if self.update(&trial.v, &trial.h, &trial.r).is_err() {
+                    continue;
+                }
+                let Some(after) = self.dd_system(sats, rover.t_rx, use_phase, &ex) else {
+                    continue;
+                };
+                let score = (0..after.n_phase)
+                    .map(|i| after.v[i] * after.v[i] / after.r[(i, i)])
+                    .sum::<f64>()
+                    / after.n_phase.max(1) as f64;
+                if best.is_none_or(|b| score < b.1) {
+                    best = Some((k, score));
                 }
             }
-            let Some((k, _)) = worst else { break };
+            self.active = active0;
+            let Some((k, _)) = best else { break };
             // Reset that satellite's ambiguity and redo the update from the prior.
             self.counters.slips_residual += 1;
             self.x.copy_from(&x0);
@@ -792,6 +822,7 @@ impl RtkFilter {
             h,
             r,
             phase_sats: phase_rows.iter().map(|&i| rows[i].k).collect(),
+            ref_k: rows[refi].k,
             n_phase: np,
         })
     }
