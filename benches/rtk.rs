@@ -38,7 +38,7 @@ fn bench(c: &mut Criterion) {
     for (k, p) in pairs.iter().enumerate() {
         let warm = filter.clone();
         if let Ok(s) = filter.step(&base.epochs[p.base], &rover.epochs[p.rover], &store) {
-            if k > 5 && chosen.as_ref().is_none_or(|c| s.sats > c.0) {
+            if k > 5 && chosen.as_ref().map_or(true, |c| s.sats > c.0) {
                 chosen = Some((s.sats, warm, k));
             }
         }

@@ -45,13 +45,12 @@ fn lambda_reproduces_all_reference_cases() {
         let s = lambda(&a, &q, 2).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(s.candidates[0], best, "{name}: best candidate");
         assert_eq!(s.candidates[1], second, "{name}: second candidate");
-        for k in 0..2 {
-            let rel = (s.squared_norms[k] - norms[k]).abs() / norms[k].abs().max(1e-12);
+        assert_eq!(s.squared_norms.len(), 2, "{name}: two norms");
+        for (k, (got, want)) in s.squared_norms.iter().zip(&norms).enumerate() {
+            let rel = (got - want).abs() / want.abs().max(1e-12);
             assert!(
                 rel <= NORM_RELATIVE_TOLERANCE,
-                "{name}: squared norm {k}: {} vs {} (relative {rel:.2e})",
-                s.squared_norms[k],
-                norms[k]
+                "{name}: squared norm {k}: {got} vs {want} (relative {rel:.2e})"
             );
         }
         let ratio = s.ratio();

@@ -101,7 +101,9 @@ fn usable_phase(o: &SatObservation) -> Option<f64> {
 }
 
 /// The satellites of `base` and `rover` seen by both, above `mask_rad` from the base and
-/// from the approximate rover position `rover_approx`, with a valid orbit, in PRN order.
+/// from the approximate rover position `rover_approx`, with a valid orbit, in PRN order
+/// (into `out`, reused between epochs).
+#[allow(clippy::too_many_arguments)] // each input is a different thing; no natural group
 pub fn common_satellites(
     base: &ObservationEpoch,
     rover: &ObservationEpoch,

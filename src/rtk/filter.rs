@@ -644,7 +644,7 @@ impl RtkFilter {
                     .map(|i| after.v[i] * after.v[i] / after.r[(i, i)])
                     .sum::<f64>()
                     / after.n_phase.max(1) as f64;
-                if best.is_none_or(|b| score < b.1) {
+                if best.map_or(true, |b| score < b.1) {
                     best = Some((k, score));
                 }
             }
