@@ -17,6 +17,7 @@ pub mod observables;
 pub mod pvt;
 pub mod receiver;
 pub mod report;
+pub mod rtk;
 pub mod signal;
 pub mod sim;
 pub mod special;
