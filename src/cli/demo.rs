@@ -78,6 +78,8 @@ pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
         tropo: TropoArg::Saastamoinen,
         smoothing_s: 100.0,
         mask_deg: 10.0,
+        alert_limit_m: crate::pvt::integrity::DEFAULT_ALERT_LIMIT_M,
+        cn0_floor_dbhz: crate::pvt::integrity::DEFAULT_CN0_FLOOR_DBHZ,
         obs_interval_ms: 100,
         // No reference week: the week comes from the decoded subframe 1, as for any
         // recording (the system clock's week only resolves the 10-bit rollover).

@@ -12,7 +12,8 @@
 
 use crate::cli::acquire::parse_prn_list;
 use crate::cli::solve::{
-    reference_from_args, ArgError, OnOff, PvtCsvWriter, RaimCounts, SummaryPosition, TropoArg,
+    reference_from_args, ArgError, IntegritySummary, OnOff, PvtCsvWriter, RaimCounts,
+    SummaryPosition, TropoArg,
 };
 use crate::cli::source_args::SourceArgs;
 use crate::cli::tracking_args::TrackingArgs;
@@ -29,7 +30,7 @@ use crate::io::rinex::obs::{format_obs_v305, ObsWriterHeader};
 use crate::io::SampleSource;
 use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
-use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
+use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, TropoModel};
 use crate::receiver::ins::{InsConfig, InsNavRecord, InsReport};
 use crate::receiver::{Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
 use crate::report::gpx::GpxWriter;
@@ -166,6 +167,14 @@ pub struct ProcessArgs {
     /// Elevation mask, degrees.
     #[arg(long = "mask", value_name = "DEG", default_value_t = 10.0)]
     pub mask_deg: f64,
+    /// Horizontal alert limit, m: a fix whose horizontal protection level exceeds it is
+    /// marked invalid (as is one whose RAIM test failed or was unavailable).
+    #[arg(long = "alert-limit-m", value_name = "M", default_value_t = crate::pvt::integrity::DEFAULT_ALERT_LIMIT_M)]
+    pub alert_limit_m: f64,
+    /// C/N0 floor, dB-Hz: measurements below it are not used (default from the code-noise
+    /// budget, see `pvt::integrity`; a negative value turns the floor off).
+    #[arg(long = "cn0-floor", value_name = "DBHZ", default_value_t = crate::pvt::integrity::DEFAULT_CN0_FLOOR_DBHZ, allow_hyphen_values = true)]
+    pub cn0_floor_dbhz: f64,
     /// Observation epoch interval, ms (a multiple of 20).
     #[arg(long = "obs-interval-ms", value_name = "MS", default_value_t = 100)]
     pub obs_interval_ms: u32,
@@ -306,7 +315,8 @@ struct Fix {
     t: GpsTime,
     position: Position<Ecef>,
     velocity_m_s: Option<Vector<Ecef>>,
-    raim: RaimStatus,
+    /// Whether the fix may be used (see [`crate::pvt::integrity`]).
+    valid: bool,
 }
 
 impl Fix {
@@ -315,7 +325,7 @@ impl Fix {
             t: s.t,
             position: s.position,
             velocity_m_s: s.velocity_m_s,
-            raim: s.raim,
+            valid: s.valid(),
         }
     }
 }
@@ -382,6 +392,7 @@ struct Collector {
     primary: SolutionKind,
     last_primary: Option<PvtSolution>,
     raim: RaimCounts,
+    integrity: IntegritySummary,
     /// Plot series (with `--plot`): primary solutions and observation epochs, thinned.
     plot_sols: Option<Decimated<PvtSolution>>,
     plot_epochs: Option<Decimated<ObservationEpoch>>,
@@ -464,6 +475,7 @@ impl ReceiverSink for Collector {
                 }
             }
             self.raim.add(sol.raim);
+            self.integrity.add(sol);
             if let Some(p) = self.plot_sols.as_mut() {
                 p.push(sol.clone());
             }
@@ -538,11 +550,17 @@ pub struct ProcessSummary {
     ttff_s: Option<f64>,
     /// Why no fix came, when none did.
     no_fix_reason: Option<String>,
+    /// Valid fixes of the primary solution.
     fixes: usize,
+    /// Fixes of the primary solution that are not valid (kept out of the statistics).
+    fixes_invalid: usize,
     fixes_raw: usize,
     solution: SolutionKind,
     position: Option<SummaryPosition>,
     raim: RaimCounts,
+    /// Valid/invalid counts, protection levels and screened measurements of the primary
+    /// solution.
+    integrity: IntegritySummary,
     stats: Option<AccuracyStats>,
     stats_raw: Option<AccuracyStats>,
     /// The GNSS/INS coupling (loose and tight modes).
@@ -594,7 +612,7 @@ fn truth_stats(fixes: &[Fix], truth: &[ReceiverTruthRow]) -> Option<AccuracyStat
     let mut enu = Vec::new();
     let mut vel = Vec::new();
     let mut first: Option<Position<Ecef>> = None;
-    for s in fixes.iter().filter(|s| s.raim != RaimStatus::Failed) {
+    for s in fixes.iter().filter(|s| s.valid) {
         let Some((p, v)) = truth_at(truth, s.t) else {
             continue;
         };
@@ -615,7 +633,7 @@ fn stats_for(
     match truth {
         Some(t) => truth_stats(fixes, t),
         None => {
-            let good = || fixes.iter().filter(|s| s.raim != RaimStatus::Failed);
+            let good = || fixes.iter().filter(|s| s.valid);
             let pos: Vec<Position<Ecef>> = good().map(|s| s.position).collect();
             let vel: Vec<Vector<Ecef>> = good().filter_map(|s| s.velocity_m_s).collect();
             accuracy(&pos, reference, &vel)
@@ -918,8 +936,14 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             TropoArg::Off => TropoModel::Off,
             TropoArg::Saastamoinen => TropoModel::Saastamoinen,
         },
+        alert_limit_m: args.alert_limit_m,
+        screen: crate::pvt::ScreenConfig {
+            cn0_floor_dbhz: (args.cn0_floor_dbhz >= 0.0).then_some(args.cn0_floor_dbhz),
+            ..Default::default()
+        },
         ..Default::default()
     };
+    pvt.validate()?;
     let smoothing = (args.smoothing_s > 0.0).then(|| HatchConfig {
         window_s: args.smoothing_s,
         ..Default::default()
@@ -998,6 +1022,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         },
         last_primary: None,
         raim: RaimCounts::default(),
+        integrity: IntegritySummary::new(args.alert_limit_m),
         plot_sols: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
         plot_epochs: args.plot.then(|| Decimated::new(MAX_PLOT_POINTS)),
         plot_cn0: args.plot.then(Cn0Track::new),
@@ -1031,6 +1056,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         primary,
         last_primary,
         raim,
+        integrity,
         plot_sols,
         plot_epochs,
         plot_cn0,
@@ -1153,13 +1179,17 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         week_source: report.week_source,
         ttff_s: report.ttff_s,
         no_fix_reason: report.no_fix_reason.clone(),
-        fixes: primary_fixes.len(),
+        fixes: primary_fixes.iter().filter(|f| f.valid).count(),
+        fixes_invalid: primary_fixes.iter().filter(|f| !f.valid).count(),
         fixes_raw: raw.len(),
         solution: primary,
-        position: last_primary
-            .as_ref()
-            .map(|s| SummaryPosition::of(&s.position)),
+        position: primary_fixes
+            .iter()
+            .rev()
+            .find(|f| f.valid)
+            .map(|f| SummaryPosition::of(&f.position)),
         raim,
+        integrity: integrity.with_screen(report.screened),
         stats,
         stats_raw,
         ins,
@@ -1176,7 +1206,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     let summary_path = path_of("summary.json");
     std::fs::write(&summary_path, format!("{json}\n"))
         .map_err(|e| format!("{}: {e}", summary_path.display()))?;
-    let outcome = if summary.fixes == 0 {
+    let outcome = if summary.fixes + summary.fixes_invalid == 0 {
         Outcome::NoResult
     } else {
         Outcome::Done
@@ -1442,7 +1472,7 @@ mod tests {
                     reference.xyz_m.z - 0.2 * k as f64 / 40.0,
                 ),
                 velocity_m_s: None,
-                raim: RaimStatus::Passed,
+                valid: true,
             })
             .collect();
         let positions: Vec<_> = fixes.iter().map(|f| f.position).collect();

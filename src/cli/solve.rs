@@ -90,6 +90,14 @@ pub struct SolveArgs {
     /// Output directory for pvt.csv and summary.json (created if missing).
     #[arg(long, value_name = "DIR", default_value = DEFAULT_OUT_DIR)]
     pub out: PathBuf,
+    /// Horizontal alert limit, m: a fix whose horizontal protection level exceeds it is
+    /// marked invalid (as is one whose RAIM test failed or was unavailable).
+    #[arg(long, default_value_t = crate::pvt::integrity::DEFAULT_ALERT_LIMIT_M)]
+    pub alert_limit_m: f64,
+    /// C/N0 floor, dB-Hz: measurements below it are not used (default from the code-noise
+    /// budget, see `pvt::integrity`; a negative value turns the floor off).
+    #[arg(long, default_value_t = crate::pvt::integrity::DEFAULT_CN0_FLOOR_DBHZ, allow_hyphen_values = true)]
+    pub cn0_floor: f64,
     /// Stop at the first damaged observation epoch or ephemeris instead of skipping it.
     #[arg(long)]
     pub strict: bool,
@@ -153,10 +161,12 @@ pub fn reference_from_args(
     Ok(StatsReference::Mean)
 }
 
-/// The header line of `pvt.csv`.
+/// The header line of `pvt.csv`: `hpl_m`/`vpl_m` are the protection levels (empty with fewer
+/// than 5 satellites) and `valid` is 1 for a fix that may be used, 0 otherwise (see
+/// [`crate::pvt::integrity`]).
 pub const PVT_CSV_HEADER: &str = "gps_week,tow_s,x_m,y_m,z_m,lat_deg,lon_deg,height_m,\
 vel_e_m_s,vel_n_m_s,vel_u_m_s,clock_bias_m,clock_drift_m_s,gdop,pdop,hdop,vdop,tdop,\
-sats_used,raim,solution";
+sats_used,raim,solution,hpl_m,vpl_m,valid";
 
 /// Write `pvt.csv` rows for `(kind, solution)` pairs (empty velocity fields when unknown).
 pub fn write_pvt_csv(path: &Path, rows: &[(SolutionKind, &PvtSolution)]) -> std::io::Result<()> {
@@ -187,7 +197,7 @@ impl<W: Write> PvtCsvWriter<W> {
         let opt = |v: Option<f64>, prec: usize| v.map_or(String::new(), |x| format!("{x:.prec$}"));
         writeln!(
             self.w,
-            "{},{:.6},{:.4},{:.4},{:.4},{:.9},{:.9},{:.4},{},{},{},{:.4},{},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{}",
+            "{},{:.6},{:.4},{:.4},{:.4},{:.9},{:.9},{:.4},{},{},{},{:.4},{},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{}",
             s.t.week(),
             s.t.tow_s(),
             p[0],
@@ -208,7 +218,10 @@ impl<W: Write> PvtCsvWriter<W> {
             s.dop.tdop,
             s.sats_used.len(),
             s.raim.as_str(),
-            kind.as_str()
+            kind.as_str(),
+            opt(s.integrity.hpl_m(), 2),
+            opt(s.integrity.vpl_m(), 2),
+            u8::from(s.valid()),
         )
     }
 
@@ -232,6 +245,74 @@ impl SummaryPosition {
         SummaryPosition {
             ecef_m: p.to_array(),
             lla_deg: [lla.lat_deg(), lla.lon_deg(), lla.height_m],
+        }
+    }
+}
+
+/// The integrity block of the summaries: valid and invalid fixes, protection levels (over the
+/// fixes that have them; a level that is infinite counts in `*_max_m` only as `null`) and the
+/// measurements the screen excluded.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IntegritySummary {
+    pub alert_limit_m: f64,
+    pub fixes_valid: usize,
+    pub fixes_invalid: usize,
+    pub hpl_mean_m: Option<f64>,
+    pub hpl_max_m: Option<f64>,
+    pub vpl_mean_m: Option<f64>,
+    pub vpl_max_m: Option<f64>,
+    /// Measurements below the C/N0 floor (raw solver's screen, every epoch).
+    pub excluded_cn0_floor: usize,
+    /// Measurements that failed the prediction check (raw solver's screen, every epoch).
+    pub excluded_prediction: usize,
+    #[serde(skip)]
+    sums: [f64; 2],
+    #[serde(skip)]
+    n_pl: usize,
+}
+
+impl IntegritySummary {
+    pub fn new(alert_limit_m: f64) -> IntegritySummary {
+        IntegritySummary {
+            alert_limit_m,
+            ..Default::default()
+        }
+    }
+
+    pub fn of<'a>(alert_limit_m: f64, sols: impl Iterator<Item = &'a PvtSolution>) -> Self {
+        let mut c = IntegritySummary::new(alert_limit_m);
+        for s in sols {
+            c.add(s);
+        }
+        c
+    }
+
+    /// With the screen's exclusion counts.
+    pub fn with_screen(mut self, c: crate::pvt::ScreenCounts) -> Self {
+        self.excluded_cn0_floor = c.cn0_floor;
+        self.excluded_prediction = c.prediction;
+        self
+    }
+
+    /// Count one more solution.
+    pub fn add(&mut self, s: &PvtSolution) {
+        if s.valid() {
+            self.fixes_valid += 1;
+        } else {
+            self.fixes_invalid += 1;
+        }
+        if let Some(p) = s.integrity.protection {
+            if p.hpl_m.is_finite() && p.vpl_m.is_finite() {
+                self.sums[0] += p.hpl_m;
+                self.sums[1] += p.vpl_m;
+                self.n_pl += 1;
+                let n = self.n_pl as f64;
+                self.hpl_mean_m = Some(self.sums[0] / n);
+                self.vpl_mean_m = Some(self.sums[1] / n);
+            }
+            let max = |m: Option<f64>, v: f64| Some(m.map_or(v, |m: f64| m.max(v)));
+            self.hpl_max_m = max(self.hpl_max_m, p.hpl_m).filter(|v| v.is_finite());
+            self.vpl_max_m = max(self.vpl_max_m, p.vpl_m).filter(|v| v.is_finite());
         }
     }
 }
@@ -287,10 +368,14 @@ struct SolveSummary {
     satellite_records_skipped: usize,
     /// Navigation records dropped because they were damaged.
     ephemerides_skipped: usize,
+    /// Valid fixes of the primary solution.
     fixes: usize,
+    /// Fixes of the primary solution that are not valid (excluded from the statistics).
+    fixes_invalid: usize,
     fixes_raw: usize,
     position: Option<SummaryPosition>,
     raim: RaimCounts,
+    integrity: IntegritySummary,
     stats: Option<AccuracyStats>,
     stats_raw: Option<AccuracyStats>,
     elapsed_s: f64,
@@ -318,13 +403,9 @@ impl DamageCounts {
     }
 }
 
-/// Statistics of solutions whose integrity test did not fail (static receiver: velocity
-/// error = velocity).
+/// Statistics of the valid solutions (static receiver: velocity error = velocity).
 pub fn solution_stats(sols: &[&PvtSolution], reference: StatsReference) -> Option<AccuracyStats> {
-    let good: Vec<&&PvtSolution> = sols
-        .iter()
-        .filter(|s| s.raim != RaimStatus::Failed)
-        .collect();
+    let good: Vec<&&PvtSolution> = sols.iter().filter(|s| s.valid()).collect();
     let pos: Vec<Position<Ecef>> = good.iter().map(|s| s.position).collect();
     let vel: Vec<Vector<Ecef>> = good.iter().filter_map(|s| s.velocity_m_s).collect();
     accuracy(&pos, reference, &vel)
@@ -344,9 +425,15 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
             MappingArg::BlackEisner => TropoMapping::BlackEisner,
             MappingArg::Cosecant => TropoMapping::Cosecant,
         },
+        alert_limit_m: args.alert_limit_m,
+        screen: crate::pvt::ScreenConfig {
+            cn0_floor_dbhz: (args.cn0_floor >= 0.0).then_some(args.cn0_floor),
+            ..Default::default()
+        },
         ..Default::default()
     };
     config.validate()?;
+    let alert_limit_m = config.alert_limit_m;
     let smoothing = if args.smoothing > 0.0 {
         let c = HatchConfig {
             window_s: args.smoothing,
@@ -431,10 +518,17 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
         epochs_skipped: damage.epochs,
         satellite_records_skipped: damage.satellites,
         ephemerides_skipped: damage.ephemerides,
-        fixes: primary.len(),
+        fixes: primary.iter().filter(|s| s.valid()).count(),
+        fixes_invalid: primary.iter().filter(|s| !s.valid()).count(),
         fixes_raw: raw.len(),
-        position: primary.last().map(|s| SummaryPosition::of(&s.position)),
+        position: primary
+            .iter()
+            .rev()
+            .find(|s| s.valid())
+            .map(|s| SummaryPosition::of(&s.position)),
         raim: RaimCounts::of(primary.iter()),
+        integrity: IntegritySummary::of(alert_limit_m, primary.iter())
+            .with_screen(raw_solver.screen_counts()),
         stats,
         stats_raw,
         elapsed_s: start.elapsed().as_secs_f64(),
@@ -444,9 +538,10 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
     std::fs::write(&summary_path, format!("{json}\n"))
         .map_err(|e| format!("{}: {e}", summary_path.display()))?;
     eprintln!(
-        "solve: {} epochs, {} fixes{}",
+        "solve: {} epochs, {} valid fixes, {} invalid{}",
         summary.epochs,
         summary.fixes,
+        summary.fixes_invalid,
         if hatch.is_some() { " (smoothed)" } else { "" }
     );
     if damage != DamageCounts::default() {
@@ -469,7 +564,7 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
     if args.json {
         print_json(&summary)?;
     }
-    Ok(if summary.fixes == 0 {
+    Ok(if summary.fixes + summary.fixes_invalid == 0 {
         Outcome::NoResult
     } else {
         Outcome::Done

@@ -15,15 +15,23 @@
 //! rotation); P. Misra and P. Enge, "Global Positioning System: Signals, Measurements, and
 //! Performance", 2nd ed., sections 6.1-6.2 (linearised least squares, DOP) and 6.3 (velocity);
 //! Parkinson & Axelrad 1988 (RAIM, see [`raim`]); Bancroft 1985 (see [`bancroft`]).
+//!
+//! Integrity ([`integrity`]): [`PvtSolver`] screens each epoch's measurements first (C/N0
+//! floor, prediction check); every solution carries its protection levels and whether it is
+//! valid (RAIM passed or excluded, HPL within the alert limit).
 
 pub mod bancroft;
 pub mod corrections;
+pub mod integrity;
 pub mod model;
 pub mod raim;
 pub mod smoothing;
 pub mod stats;
 
 pub use corrections::{ErrorModel, TropoMapping, TropoModel, Weighting};
+pub use integrity::{
+    Integrity, MeasurementScreen, ProtectionLevels, ScreenConfig, ScreenCounts, ScreenedOut,
+};
 pub use raim::RaimStatus;
 pub use smoothing::{HatchConfig, HatchFilter};
 pub use stats::{AccuracyStats, StatsReference};
@@ -41,7 +49,9 @@ use serde::{Serialize, Serializer};
 
 /// Solver settings. Defaults: 10 deg mask, Klobuchar on (when coefficients are given),
 /// Saastamoinen troposphere with Black-Eisner mapping, elevation weighting, RAIM with a false-alarm probability of 1e-5,
-/// at most 10 iterations, convergence at 0.1 mm, GDOP limit 30, [`ErrorModel::default`].
+/// at most 10 iterations, convergence at 0.1 mm, GDOP limit 30, [`ErrorModel::default`],
+/// protection levels at a missed-detection probability of 1e-3 against a 50 m horizontal alert
+/// limit, the measurement screen of [`ScreenConfig::default`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PvtConfig {
     /// Satellites below this elevation are not used, deg.
@@ -62,6 +72,12 @@ pub struct PvtConfig {
     pub max_gdop: f64,
     /// A-priori measurement errors (weights and RAIM scale).
     pub errors: ErrorModel,
+    /// Missed-detection probability of the protection levels.
+    pub p_missed_detection: f64,
+    /// Horizontal alert limit: a fix whose HPL exceeds it is invalid, m.
+    pub alert_limit_m: f64,
+    /// The per-satellite screen before the solver ([`PvtSolver`] only).
+    pub screen: ScreenConfig,
 }
 
 impl Default for PvtConfig {
@@ -78,6 +94,9 @@ impl Default for PvtConfig {
             convergence_m: 1e-4,
             max_gdop: 30.0,
             errors: ErrorModel::default(),
+            p_missed_detection: integrity::DEFAULT_P_MISSED_DETECTION,
+            alert_limit_m: integrity::DEFAULT_ALERT_LIMIT_M,
+            screen: ScreenConfig::default(),
         }
     }
 }
@@ -125,6 +144,31 @@ impl PvtConfig {
         )?;
         let g = self.max_gdop;
         check(g > 1.0, "max_gdop", g, "greater than 1")?;
+        let p = self.p_missed_detection;
+        check(p > 0.0 && p < 0.5, "p_missed_detection", p, "0 < p < 0.5")?;
+        let a = self.alert_limit_m;
+        check(
+            a > 0.0 && a.is_finite(),
+            "alert_limit_m",
+            a,
+            "a positive number of metres",
+        )?;
+        if let Some(f) = self.screen.cn0_floor_dbhz {
+            check(
+                f.is_finite() && (0.0..=60.0).contains(&f),
+                "screen.cn0_floor_dbhz",
+                f,
+                "0..60 dB-Hz",
+            )?;
+        }
+        if let Some(g) = self.screen.prediction_gate_m {
+            check(
+                g > 0.0 && g.is_finite(),
+                "screen.prediction_gate_m",
+                g,
+                "a positive number of metres",
+            )?;
+        }
         self.errors.validate()
     }
 }
@@ -187,6 +231,17 @@ pub struct PvtSolution {
     pub chi2_threshold: Option<f64>,
     pub iterations: usize,
     pub residuals: Vec<SatResidual>,
+    /// Protection levels and validity.
+    pub integrity: Integrity,
+    /// Measurements the screen kept out before the solver.
+    pub screened_out: Vec<ScreenedOut>,
+}
+
+impl PvtSolution {
+    /// Whether the fix may be used (RAIM passed or excluded and HPL within the alert limit).
+    pub fn valid(&self) -> bool {
+        self.integrity.valid
+    }
 }
 
 /// Why an epoch gave no fix (an outcome, not an error).
@@ -484,6 +539,18 @@ pub fn solve_epoch(
     if dop.gdop > cfg.max_gdop {
         return Err(NoFix::PoorGeometry { gdop: dop.gdop });
     }
+    let weights: Vec<f64> = fit.lin.rows.iter().map(|r| r.weight).collect();
+    let protection = integrity::protection_levels(
+        &los_enu,
+        &weights,
+        cfg.raim_p_false_alarm,
+        cfg.p_missed_detection,
+    );
+    let raim_ok = matches!(
+        raim_status,
+        RaimStatus::Passed | RaimStatus::Excluded { .. }
+    );
+    let integrity = Integrity::judge(protection, raim_ok, cfg.alert_limit_m);
     let (velocity, drift) = match solve_velocity(&cands, &fit) {
         Some((v, d)) => (Some(v), Some(d)),
         None => (None, None),
@@ -549,6 +616,8 @@ pub fn solve_epoch(
         chi2_threshold: threshold,
         iterations: fit.iterations,
         residuals,
+        integrity,
+        screened_out: Vec::new(),
     })
 }
 
@@ -597,6 +666,7 @@ pub struct PvtSolver {
     config: PvtConfig,
     iono: Option<IonoParams>,
     prior: Option<(Position<Ecef>, f64)>,
+    screen: MeasurementScreen,
 }
 
 impl PvtSolver {
@@ -604,6 +674,7 @@ impl PvtSolver {
     pub fn new(config: PvtConfig, iono: Option<IonoParams>) -> Result<PvtSolver, ConfigError> {
         config.validate()?;
         Ok(PvtSolver {
+            screen: MeasurementScreen::new(config.screen),
             config,
             iono,
             prior: None,
@@ -614,17 +685,25 @@ impl PvtSolver {
         &self.config
     }
 
+    /// The measurements the screen has excluded so far.
+    pub fn screen_counts(&self) -> integrity::ScreenCounts {
+        self.screen.counts()
+    }
+
     /// Replace the ionosphere coefficients (e.g. when a new subframe 4 page 18 arrives).
     pub fn set_iono(&mut self, iono: Option<IonoParams>) {
         self.iono = iono;
     }
 
-    /// Solve one epoch, seeded by the previous fix; when that fails, from a Bancroft start.
+    /// Solve one epoch after the measurement screen, seeded by the previous fix; when that
+    /// fails, from a Bancroft start.
     pub fn solve(
         &mut self,
         epoch: &ObservationEpoch,
         orbits: &dyn OrbitSource,
     ) -> Result<PvtSolution, NoFix> {
+        let (screened, out) = self.screen.screen(epoch);
+        let epoch = &screened;
         let iono = self.iono.as_ref();
         let first = solve_epoch(&self.config, epoch, orbits, iono, self.prior);
         let result = match (first, self.prior) {
@@ -640,7 +719,10 @@ impl PvtSolver {
             Ok(_) => {}
             Err(_) => self.prior = None,
         }
-        result
+        result.map(|mut s| {
+            s.screened_out = out;
+            s
+        })
     }
 }
 

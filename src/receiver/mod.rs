@@ -456,6 +456,8 @@ fn run_with(
         epochs: 0,
         fixes_raw: 0,
         fixes_smoothed: 0,
+        fixes_invalid: 0,
+        screened: Default::default(),
         ttff_s: None,
         decoded: EphemerisStore::new(),
         iono: assist.and_then(|a| a.iono),
@@ -528,6 +530,7 @@ fn new_state<'a>(
         epochs: 0,
         fixes_raw: 0,
         fixes_smoothed: 0,
+        fixes_invalid: 0,
         ttff: None,
         reference: GpsTime::new(cfg.reference_week, 0.0),
         max_channels: cfg.max_channels,
@@ -671,6 +674,10 @@ fn finish(
     report.epochs = st.epochs;
     report.fixes_raw = st.fixes_raw;
     report.fixes_smoothed = st.fixes_smoothed;
+    report.fixes_invalid = st.fixes_invalid;
+    if let Some(s) = st.raw.as_ref() {
+        report.screened = s.screen_counts();
+    }
     report.ttff_s = st.ttff.map(|s| (s - start) as f64 / fs);
     report.iono = st.iono;
     report.utc = st.utc;

@@ -134,6 +134,11 @@ pub struct RunReport {
     pub epochs: usize,
     pub fixes_raw: usize,
     pub fixes_smoothed: usize,
+    /// Raw fixes that are not valid (RAIM failed or unavailable, or HPL above the alert
+    /// limit: [`crate::pvt::integrity`]); included in `fixes_raw`.
+    pub fixes_invalid: usize,
+    /// Measurements the raw solver's screen excluded (C/N0 floor, prediction check).
+    pub screened: crate::pvt::ScreenCounts,
     /// Time of the first fix from the first sample, s.
     pub ttff_s: Option<f64>,
     /// Ephemerides decoded from the signal (not the assisting file's).

@@ -38,6 +38,8 @@ pub(super) struct State<'a> {
     pub(super) epochs: usize,
     pub(super) fixes_raw: usize,
     pub(super) fixes_smoothed: usize,
+    /// Raw fixes that are not valid (counted in `fixes_raw` too).
+    pub(super) fixes_invalid: usize,
     pub(super) ttff: Option<SampleIndex>,
     pub(super) reference: GpsTime,
     pub(super) max_channels: usize,
@@ -449,6 +451,9 @@ impl State<'_> {
             match solver.solve(&epoch, &self.store) {
                 Ok(sol) => {
                     self.fixes_raw += 1;
+                    if !sol.valid() {
+                        self.fixes_invalid += 1;
+                    }
                     self.ttff.get_or_insert(sample);
                     self.sink.solution(SolutionKind::Raw, &sol, &epoch);
                     // Receiver-clock model: the tag steps in whole ms toward GPS time.

@@ -16,8 +16,10 @@
 //!   altitude will be off by the local geoid undulation (tens of metres).
 //! - **Integrity** (RAIM, from [`RaimStatus`]): RMC navigational status (4.10 field 13) is
 //!   `S` safe (test passed), `C` caution (a satellite was excluded), `U` unsafe (test failed),
-//!   `V` not valid (fewer than 5 satellites: no test). A failed test also sets GGA quality 0,
-//!   RMC status `V` / mode `N` and GSA fix type 1, because that solution must not be trusted.
+//!   `V` not valid (fewer than 5 satellites: no test). A fix that is not valid (a failed or
+//!   unavailable test, or a horizontal protection level above the alert limit, see
+//!   [`crate::pvt::integrity`]) sets GGA quality 0 (6 when the receiver reports dead
+//!   reckoning), RMC status `V` / mode `N` and GSA fix type 1, because it must not be trusted.
 //! - Course over ground is written whenever a velocity exists (also when nearly static, where
 //!   it is noise); speed and course are empty fields without a velocity.
 //! - The UTC time is the solution's GPS time minus the integer leap-second count, rounded to
@@ -225,10 +227,15 @@ fn mode_char(q: FixQuality) -> char {
 }
 
 /// The quality to report for `sol` when the solver's own mode is `nominal`: `Invalid` when
-/// RAIM failed.
+/// the fix is not valid (RAIM failed or unavailable, or the horizontal protection level above
+/// the alert limit: [`crate::pvt::integrity`]), except that a receiver coasting
+/// (`nominal` = dead reckoning) keeps quality 6, estimated.
 pub fn effective_quality(sol: &PvtSolution, nominal: FixQuality) -> FixQuality {
-    if sol.raim == RaimStatus::Failed {
-        FixQuality::Invalid
+    if sol.raim == RaimStatus::Failed || !sol.valid() {
+        match nominal {
+            FixQuality::DeadReckoning => FixQuality::DeadReckoning,
+            _ => FixQuality::Invalid,
+        }
     } else {
         nominal
     }
@@ -540,6 +547,8 @@ mod tests {
             chi2_threshold: None,
             iterations: 1,
             residuals: vec![],
+            integrity: crate::pvt::Integrity::judge(None, false, 50.0),
+            screened_out: vec![],
         };
         let r = rmc(&sol, 18, FixQuality::Gps);
         assert_eq!(r.split(',').nth(8), Some("0.00"), "{r}");

@@ -6,7 +6,7 @@
 
 use gnssrx::frames::{Ecef, Enu, Lla, Position, Vector};
 use gnssrx::observables::{ObservationEpoch, SatObservation};
-use gnssrx::pvt::{dop_from_enu_los, PvtSolution, RaimStatus, SatResidual};
+use gnssrx::pvt::{dop_from_enu_los, Integrity, PvtSolution, RaimStatus, SatResidual};
 use gnssrx::signal::Prn;
 use gnssrx::time::GpsTime;
 use nalgebra::Vector3;
@@ -112,6 +112,12 @@ pub fn solution(
         chi2: None,
         chi2_threshold: None,
         iterations: 3,
+        integrity: Integrity {
+            protection: None,
+            alert_limit_m: 50.0,
+            valid: used.len() >= 5,
+        },
+        screened_out: vec![],
         sats_used: used,
         residuals,
     }
