@@ -289,10 +289,16 @@ fn raim_excludes_a_50_m_step() {
         let err = s.position.distance_m(&tr_k.position);
         assert!(err < MAX_NOISY_POSITION_ERR_M, "epoch {k}: error {err} m");
         if k >= 10 {
-            assert_eq!(s.raim, RaimStatus::Excluded { prn: faulty }, "epoch {k}");
-            assert!(!s.sats_used.contains(&faulty));
-            let r = s.residuals.iter().find(|r| r.prn == faulty).unwrap();
-            assert!(!r.used && r.residual_m.unwrap() > 30.0);
+            // The step is caught first by the solver's prediction check (issue 20), which
+            // keeps the satellite out of the solution; RAIM excludes what gets past it.
+            assert!(!s.sats_used.contains(&faulty), "epoch {k}");
+            if s.screened_out.iter().any(|o| o.prn == faulty) {
+                assert_eq!(s.raim, RaimStatus::Passed, "epoch {k}");
+            } else {
+                assert_eq!(s.raim, RaimStatus::Excluded { prn: faulty }, "epoch {k}");
+                let r = s.residuals.iter().find(|r| r.prn == faulty).unwrap();
+                assert!(!r.used && r.residual_m.unwrap() > 30.0);
+            }
         } else {
             assert_eq!(s.raim, RaimStatus::Passed, "epoch {k}");
         }

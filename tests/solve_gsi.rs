@@ -102,7 +102,7 @@ fn gsi_rover_spp_within_budget() {
     assert_eq!(rows.len() as u64, fixes);
     assert!(rows
         .iter()
-        .all(|r| r.len() == header.len() && r[20] == "raw"));
+        .all(|r| r.len() == header.len() && r[header.len() - 1] == "raw"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -122,8 +122,10 @@ fn gsi_smoothed_and_switches() {
     assert!(csv.lines().any(|l| l.ends_with(",smoothed")));
     assert!(csv.lines().any(|l| l.ends_with(",raw")));
     // Without the ionosphere correction the same data is worse (vertically, the broadcast
-    // model removes several metres of delay).
-    let (_, off) = solve("off", &[], &dir);
+    // model removes several metres of delay). Without it the error model's 5 m ionosphere
+    // term puts every HPL above the default 50 m alert limit, so the limit is raised to
+    // compare the fixes.
+    let (_, off) = solve("off", &["--alert-limit-m", "10000"], &dir);
     let v_on = doc["stats_raw"]["vertical_rms_m"].as_f64().unwrap();
     let v_off = off["stats"]["vertical_rms_m"].as_f64().unwrap();
     eprintln!("GSI 0759 vertical RMS: iono on {v_on:.3} m, off {v_off:.3} m");

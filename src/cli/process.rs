@@ -550,8 +550,10 @@ pub struct ProcessSummary {
     ttff_s: Option<f64>,
     /// Why no fix came, when none did.
     no_fix_reason: Option<String>,
-    /// Valid fixes of the primary solution.
+    /// Fixes of the primary solution, valid or not.
     fixes: usize,
+    /// Fixes of the primary solution that are valid (the statistics are theirs).
+    fixes_valid: usize,
     /// Fixes of the primary solution that are not valid (kept out of the statistics).
     fixes_invalid: usize,
     fixes_raw: usize,
@@ -1179,7 +1181,8 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         week_source: report.week_source,
         ttff_s: report.ttff_s,
         no_fix_reason: report.no_fix_reason.clone(),
-        fixes: primary_fixes.iter().filter(|f| f.valid).count(),
+        fixes: primary_fixes.len(),
+        fixes_valid: primary_fixes.iter().filter(|f| f.valid).count(),
         fixes_invalid: primary_fixes.iter().filter(|f| !f.valid).count(),
         fixes_raw: raw.len(),
         solution: primary,
@@ -1206,7 +1209,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
     let summary_path = path_of("summary.json");
     std::fs::write(&summary_path, format!("{json}\n"))
         .map_err(|e| format!("{}: {e}", summary_path.display()))?;
-    let outcome = if summary.fixes + summary.fixes_invalid == 0 {
+    let outcome = if summary.fixes == 0 {
         Outcome::NoResult
     } else {
         Outcome::Done

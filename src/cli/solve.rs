@@ -166,7 +166,7 @@ pub fn reference_from_args(
 /// [`crate::pvt::integrity`]).
 pub const PVT_CSV_HEADER: &str = "gps_week,tow_s,x_m,y_m,z_m,lat_deg,lon_deg,height_m,\
 vel_e_m_s,vel_n_m_s,vel_u_m_s,clock_bias_m,clock_drift_m_s,gdop,pdop,hdop,vdop,tdop,\
-sats_used,raim,solution,hpl_m,vpl_m,valid";
+hpl_m,vpl_m,valid,sats_used,raim,solution";
 
 /// Write `pvt.csv` rows for `(kind, solution)` pairs (empty velocity fields when unknown).
 pub fn write_pvt_csv(path: &Path, rows: &[(SolutionKind, &PvtSolution)]) -> std::io::Result<()> {
@@ -216,12 +216,12 @@ impl<W: Write> PvtCsvWriter<W> {
             s.dop.hdop,
             s.dop.vdop,
             s.dop.tdop,
-            s.sats_used.len(),
-            s.raim.as_str(),
-            kind.as_str(),
             opt(s.integrity.hpl_m(), 2),
             opt(s.integrity.vpl_m(), 2),
             u8::from(s.valid()),
+            s.sats_used.len(),
+            s.raim.as_str(),
+            kind.as_str(),
         )
     }
 
@@ -368,8 +368,10 @@ struct SolveSummary {
     satellite_records_skipped: usize,
     /// Navigation records dropped because they were damaged.
     ephemerides_skipped: usize,
-    /// Valid fixes of the primary solution.
+    /// Fixes of the primary solution, valid or not.
     fixes: usize,
+    /// Fixes of the primary solution that are valid (the statistics are theirs).
+    fixes_valid: usize,
     /// Fixes of the primary solution that are not valid (excluded from the statistics).
     fixes_invalid: usize,
     fixes_raw: usize,
@@ -518,7 +520,8 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
         epochs_skipped: damage.epochs,
         satellite_records_skipped: damage.satellites,
         ephemerides_skipped: damage.ephemerides,
-        fixes: primary.iter().filter(|s| s.valid()).count(),
+        fixes: primary.len(),
+        fixes_valid: primary.iter().filter(|s| s.valid()).count(),
         fixes_invalid: primary.iter().filter(|s| !s.valid()).count(),
         fixes_raw: raw.len(),
         position: primary
@@ -538,9 +541,10 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
     std::fs::write(&summary_path, format!("{json}\n"))
         .map_err(|e| format!("{}: {e}", summary_path.display()))?;
     eprintln!(
-        "solve: {} epochs, {} valid fixes, {} invalid{}",
+        "solve: {} epochs, {} fixes ({} valid, {} invalid){}",
         summary.epochs,
         summary.fixes,
+        summary.fixes_valid,
         summary.fixes_invalid,
         if hatch.is_some() { " (smoothed)" } else { "" }
     );
@@ -564,7 +568,7 @@ pub fn run(args: SolveArgs) -> Result<Outcome, CliError> {
     if args.json {
         print_json(&summary)?;
     }
-    Ok(if summary.fixes + summary.fixes_invalid == 0 {
+    Ok(if summary.fixes == 0 {
         Outcome::NoResult
     } else {
         Outcome::Done

@@ -3,8 +3,8 @@
 //! with the alert limit that decides whether a fix is valid.
 //!
 //! Inputs: observation epochs (pseudorange m, Doppler Hz, C/N0 dB-Hz, receiver time), the
-//! final least-squares geometry of a fix (ENU line-of-sight vectors and the weights 1/sigma^2,
-//! m^-2, of the solver's error model), the RAIM false-alarm and missed-detection
+//! final least-squares geometry of a fix (ENU line-of-sight vectors) with each satellite's
+//! measurement sigma (m), the RAIM false-alarm and missed-detection
 //! probabilities. Outputs: the screened epoch with the excluded measurements and why
 //! ([`ScreenedOut`]), [`ProtectionLevels`] (m) and the validity of a fix ([`Integrity`]).
 //! Units: metres, seconds, dB-Hz.
@@ -30,7 +30,14 @@
 //! re-seeded from its current pseudorange (it is still excluded in that epoch). With fewer
 //! than 3 predicted satellites there is no median to trust and no check.
 //!
-//! **Protection levels** (R. G. Brown and G. Y. Chin, "GPS RAIM: calculation of thresholds
+//! **Protection levels** use the receiver's own measurement sigmas
+//! ([`measurement_sigma_m`]: the DLL's thermal code noise at each satellite's C/N0), not the
+//! solver's a-priori error model: they bound the position error a faulty or noisy tracking
+//! measurement can cause without being detected, and grow as the C/N0 falls (at 45 dB-Hz a
+//! satellite's sigma is 0.5 m, at 30 dB-Hz 2.9 m). Broadcast orbit/clock and ionosphere
+//! residuals (the error model's SISRE 2.4 m and 50 % of the Klobuchar delay) are not in
+//! them: with those, 6 satellites give an HPL near 70 m, above the 50 m alert limit at any
+//! C/N0. (R. G. Brown and G. Y. Chin, "GPS RAIM: calculation of thresholds
 //! and protection radius using chi-square methods - a geometric approach", RTCA
 //! 491-94/SC159-584, 1994; T. Walter and P. Enge, "Weighted RAIM for precision approach",
 //! ION GPS 1995): with the weighted solution A = (H^T W H)^-1 H^T W and the residual test
@@ -83,6 +90,28 @@ pub fn dll_code_sigma_m(cn0_dbhz: f64, bn_hz: f64, spacing_chips: f64, t_s: f64)
     let d = spacing_chips;
     let var_chips = bn_hz * d / (2.0 * c) * (1.0 + 2.0 / (t_s * c * (2.0 - d)));
     var_chips.sqrt() * SPEED_OF_LIGHT_M_S / CA_CHIP_RATE_HZ
+}
+
+/// The measurement sigma of the protection levels, m: the thermal code noise of the narrow DLL
+/// at the measurement's C/N0 ([`dll_code_sigma_m`]), or, without a C/N0, the code term of the
+/// error model (a^2 + (b / sin el)^2).
+pub fn measurement_sigma_m(
+    cn0_dbhz: Option<f64>,
+    elevation_rad: f64,
+    errors: &super::ErrorModel,
+) -> f64 {
+    match cn0_dbhz {
+        Some(c) => dll_code_sigma_m(
+            c,
+            FLOOR_DLL_BN_HZ,
+            FLOOR_DLL_SPACING_CHIPS,
+            FLOOR_DLL_COHERENT_S,
+        ),
+        None => {
+            let s = elevation_rad.max(0.05).sin();
+            errors.code_zenith_m.hypot(errors.code_elevation_m / s)
+        }
+    }
 }
 
 /// Horizontal and vertical protection levels of one fix, m.

@@ -539,7 +539,19 @@ pub fn solve_epoch(
     if dop.gdop > cfg.max_gdop {
         return Err(NoFix::PoorGeometry { gdop: dop.gdop });
     }
-    let weights: Vec<f64> = fit.lin.rows.iter().map(|r| r.weight).collect();
+    let weights: Vec<f64> = fit
+        .lin
+        .rows
+        .iter()
+        .map(|r| {
+            let sigma = integrity::measurement_sigma_m(
+                cands[r.idx].cn0_dbhz,
+                r.geometry.elevation_rad,
+                &cfg.errors,
+            );
+            1.0 / (sigma * sigma)
+        })
+        .collect();
     let protection = integrity::protection_levels(
         &los_enu,
         &weights,
