@@ -444,11 +444,18 @@ mod tests {
 
     #[test]
     fn protection_levels_grow_with_weaker_geometry() {
-        let s3 = 3f64.sqrt() / 2.0;
+        // Six satellites at alternating elevations (one elevation for all would leave the
+        // zenith satellite alone to separate height from clock: no redundancy) and one at
+        // zenith.
         let ring =
             |el: f64, az: f64| Vector3::new(el.cos() * az.sin(), el.cos() * az.cos(), el.sin());
         let mut los: Vec<Vector3<f64>> = (0..6)
-            .map(|k| ring(0.5, k as f64 * std::f64::consts::TAU / 6.0))
+            .map(|k| {
+                ring(
+                    0.3 + 0.3 * (k % 2) as f64,
+                    k as f64 * std::f64::consts::TAU / 6.0,
+                )
+            })
             .collect();
         los.push(Vector3::new(0.0, 0.0, 1.0));
         let w = vec![1.0 / 9.0; los.len()];
@@ -457,7 +464,6 @@ mod tests {
         assert!(good.hpl_m.is_finite() && good.hpl_m > 0.0);
         assert!(weak.hpl_m > good.hpl_m, "{weak:?} {good:?}");
         assert!(protection_levels(&los[..4], &w[..4], 1e-5, 1e-3).is_none());
-        let _ = s3;
     }
 
     #[test]
