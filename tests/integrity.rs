@@ -10,14 +10,17 @@
 //!   below the floor are marked invalid, counted in `fixes_invalid`, and GGA says quality 0
 //!   for them.
 //! - Lock indicators on noise: real tracking channels (every PRN, scalar loops) run on
-//!   complex Gaussian noise for 32 channel-minutes at 2 MHz; a channel that gives up (idle, or
-//!   lost for 2 s) restarts at a new code phase and Doppler. Counted: declarations of lock
-//!   (entering `Tracking`/`BitSynced`, from which the observables take measurements) and
+//!   complex Gaussian noise at 2 MHz for 0.08 channel-hours by default
+//!   (`GNSSRX_NOISE_CHANNEL_HOURS` sets more); a channel that gives up (idle, or lost for 2 s)
+//!   restarts at a new code phase and Doppler. Counted: lock declarations (entering
+//!   `Tracking`/`BitSynced`, from which the observables take measurements) and
 //!   measurement-valid declarations (that, with the reported C/N0 at or above the 32 dB-Hz
-//!   floor). The bound asserted: no measurement-valid declaration at all, which puts the rate
-//!   below 3 / 0.53 h = 5.6 per channel-hour at 95 % confidence (Poisson, zero events); the
-//!   one-per-channel-hour bound of the issue needs 3 channel-hours with none, which
-//!   `GNSSRX_NOISE_CHANNEL_HOURS=3` runs (about six times longer).
+//!   floor). Asserted: no measurement-valid declaration. Measured with
+//!   `GNSSRX_NOISE_CHANNEL_HOURS=0.533` (60 s, every PRN): 30 lock declarations (56 per
+//!   channel-hour: the channel's own indicators do lock on noise, at a reported C/N0 of at
+//!   most 26.2 dB-Hz) and none measurement-valid, a rate below 3 / 0.53 h = 5.6 per
+//!   channel-hour at 95 % confidence; the issue's one per channel-hour needs 3 channel-hours
+//!   with none.
 
 mod cli_run;
 mod scenario_run;
