@@ -83,6 +83,7 @@ pub fn run(args: DemoArgs) -> Result<Outcome, CliError> {
         // recording (the system clock's week only resolves the 10-bit rollover).
         ref_week: None,
         max_channels: crate::receiver::DEFAULT_MAX_CHANNELS,
+        weak: Default::default(),
         truth: Some(sim_dir.join("rx_truth.csv")),
         ref_pos: None,
         ref_lla: None,

@@ -10,6 +10,7 @@
 //! Units: metres, m/s, degrees at the interface; seconds from the first sample for `ttff_s`.
 //! References: see [`crate::receiver`], [`crate::pvt`], RINEX 3.05, NMEA 0183.
 
+use crate::acquisition::AcqConfig;
 use crate::cli::acquire::parse_prn_list;
 use crate::cli::solve::{
     reference_from_args, ArgError, OnOff, PvtCsvWriter, RaimCounts, SummaryPosition, TropoArg,
@@ -31,7 +32,9 @@ use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, RaimStatus, TropoModel};
 use crate::receiver::ins::{InsConfig, InsNavRecord, InsReport};
-use crate::receiver::{Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind};
+use crate::receiver::{
+    Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind, WeakSearchConfig,
+};
 use crate::report::gpx::GpxWriter;
 use crate::report::kml::KmlWriter;
 use crate::report::nmea::NmeaWriter;
@@ -102,6 +105,55 @@ pub enum ImuGradeArg {
 pub enum OscillatorArg {
     Tcxo,
     Ocxo,
+}
+
+/// The weak-signal search schedule's flags (`receiver::schedule`).
+#[derive(Args, Debug, Clone)]
+pub struct WeakArgs {
+    /// Weak-signal search schedule (10 ms coherent, alternate blocks) for the satellites the
+    /// quick dwell missed.
+    #[arg(long = "weak-search", value_enum, default_value = "on")]
+    pub weak_search: OnOff,
+    /// Weak search: blocks summed non-coherently (10 ms each).
+    #[arg(long = "weak-noncoherent", value_name = "K", default_value_t = 10)]
+    pub weak_noncoherent: u32,
+    /// Weak search: CPU budget, s of CPU (one core, modelled) per s of signal.
+    #[arg(long = "weak-budget", value_name = "S_PER_S", default_value_t = 1.0)]
+    pub weak_budget: f64,
+    /// Weak search before a fix: runs while fewer channels than this are active (with --nav,
+    /// until the first fix).
+    #[arg(long = "weak-cold-until", value_name = "N", default_value_t = 8)]
+    pub weak_cold_until: usize,
+}
+
+impl Default for WeakArgs {
+    fn default() -> Self {
+        WeakArgs {
+            weak_search: OnOff::On,
+            weak_noncoherent: 10,
+            weak_budget: 1.0,
+            weak_cold_until: 8,
+        }
+    }
+}
+
+impl WeakArgs {
+    /// The schedule's settings (None when off), with the elevation mask `mask_deg`.
+    fn config(&self, mask_deg: f64) -> Option<WeakSearchConfig> {
+        (self.weak_search == OnOff::On).then(|| {
+            let d = WeakSearchConfig::default();
+            WeakSearchConfig {
+                acquisition: AcqConfig {
+                    noncoherent: self.weak_noncoherent,
+                    ..d.acquisition.clone()
+                },
+                budget_cpu_s_per_s: self.weak_budget,
+                cold_until_tracked: self.weak_cold_until,
+                elevation_mask_deg: mask_deg,
+                ..d
+            }
+        })
+    }
 }
 
 #[derive(Args, Debug, Clone)]
@@ -176,6 +228,8 @@ pub struct ProcessArgs {
     /// Most satellites tracked at once (healthy satellites first, then the strongest).
     #[arg(long = "max-channels", value_name = "N", default_value_t = crate::receiver::DEFAULT_MAX_CHANNELS)]
     pub max_channels: usize,
+    #[command(flatten)]
+    pub weak: WeakArgs,
     /// Simulator receiver truth CSV (`*_truth.csv`) for the statistics.
     #[arg(long, conflicts_with_all = ["ref_pos", "ref_lla"])]
     pub truth: Option<PathBuf>,
@@ -551,6 +605,10 @@ pub struct ProcessSummary {
     files: Vec<String>,
     elapsed_s: f64,
     cpu_s: Option<f64>,
+    /// CPU of the weak-signal search schedule, s (measured).
+    search_cpu_s: f64,
+    /// What the weak-signal search schedule did (searches, detections, locked, released).
+    weak_search: crate::receiver::WeakSearchReport,
     realtime_factor: f64,
 }
 
@@ -578,6 +636,19 @@ impl ProcessSummary {
     /// Signal duration / wall time.
     pub fn realtime_factor(&self) -> f64 {
         self.realtime_factor
+    }
+    /// What the weak-signal search schedule did.
+    pub fn weak_search(&self) -> &crate::receiver::WeakSearchReport {
+        &self.weak_search
+    }
+    /// The satellites found by the searches after the start: (PRN, time from the first
+    /// sample, s), in the order found.
+    pub fn acquired_later(&self) -> Vec<(u8, f64)> {
+        self.satellites
+            .acquired_later
+            .iter()
+            .map(|a| (a.prn, a.at_s))
+            .collect()
     }
     /// The GNSS/INS coupling's summary.
     pub fn ins(&self) -> Option<&InsSummary> {
@@ -947,6 +1018,7 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
             .apply(ReceiverConfig::new(reference_week).tracking),
         pvt: Some(pvt.clone()),
         smoothing,
+        weak: args.weak.config(args.mask_deg),
         ..ReceiverConfig::new(reference_week)
     };
     let cfg = ReceiverConfig {
@@ -1170,6 +1242,8 @@ pub fn process(args: &ProcessArgs) -> Result<(Outcome, ProcessSummary), CliError
         },
         elapsed_s,
         cpu_s: process_cpu_s(),
+        search_cpu_s: report.weak_search.search_cpu_s,
+        weak_search: report.weak_search,
         realtime_factor: report.signal_s / elapsed_s.max(1e-9),
     };
     let json = serde_json::to_string_pretty(&summary)?;

@@ -69,6 +69,7 @@ pub mod ins;
 pub mod pump;
 pub mod quick;
 pub mod report;
+pub mod schedule;
 pub mod search;
 pub mod slot;
 pub mod state;
@@ -91,6 +92,7 @@ use pump::BlockPump;
 pub use quick::QUICK_ANCHOR_MAX_SPREAD_S;
 use rayon::prelude::*;
 pub use report::{ChannelReport, RunReport, SatStatus, WeekSource};
+pub use schedule::{WeakSearchConfig, WeakSearchReport};
 use search::{periodic_search, reject_images, store_health};
 use serde::Serialize;
 use slot::Slot;
@@ -215,6 +217,9 @@ pub struct ReceiverConfig {
     pub smoothing: Option<HatchConfig>,
     /// The IMU and coupling settings (loose and tight modes; required there).
     pub ins: Option<ins::InsConfig>,
+    /// The weak-signal search schedule ([`schedule`]; None: the quick dwell only). Default
+    /// on, with [`WeakSearchConfig::default`].
+    pub weak: Option<WeakSearchConfig>,
 }
 
 impl ReceiverConfig {
@@ -235,6 +240,7 @@ impl ReceiverConfig {
             pvt: Some(PvtConfig::default()),
             smoothing: Some(HatchConfig::default()),
             ins: None,
+            weak: Some(WeakSearchConfig::default()),
         }
     }
 
@@ -289,6 +295,9 @@ impl ReceiverConfig {
         }
         if let Some(h) = &self.smoothing {
             h.validate()?;
+        }
+        if let Some(w) = &self.weak {
+            w.validate()?;
         }
         if matches!(self.mode, Mode::Loose | Mode::Tight) {
             match &self.ins {
@@ -463,6 +472,7 @@ fn run_with(
         week_source: None,
         no_fix_reason: None,
         ins: None,
+        weak_search: WeakSearchReport::default(),
     };
     if cold.acquired.is_empty() && cfg.search_interval_ms == 0 {
         report.no_fix_reason = Some("no satellite acquired".into());
@@ -485,6 +495,11 @@ fn run_with(
         Mode::Vector => Some(vector::VectorTracking::new(cfg.vector, fs)?),
         Mode::Scalar | Mode::Loose | Mode::Tight => None,
     };
+    let weak = cfg
+        .weak
+        .as_ref()
+        .map(|w| schedule::WeakSchedule::new(w, fs, cfg.acquisition.doppler_max_hz, start))
+        .transpose()?;
     let mut run = Pass {
         cfg,
         ch_cfg,
@@ -492,8 +507,13 @@ fn run_with(
         head: &mut head,
         fs_hz: fs,
         vector,
+        weak,
     };
     let total = run.pump(src, &mut st, &mut slots, &mut report.acquired_later)?;
+    if let Some(w) = run.weak.as_mut() {
+        w.check_pending(&slots);
+        report.weak_search = w.report;
+    }
     finish(st, &slots, report, total, start, run.vector.as_ref())
 }
 
@@ -548,6 +568,8 @@ struct Pass<'a> {
     fs_hz: f64,
     /// The vector loop (vector mode).
     vector: Option<vector::VectorTracking>,
+    /// The weak-signal search schedule.
+    weak: Option<schedule::WeakSchedule>,
 }
 
 impl Pass<'_> {
@@ -607,8 +629,41 @@ impl Pass<'_> {
                 next_search = after(next_search, end.0);
                 self.search(src, end, st, slots, &mut search_cursor, acquired_later)?;
             }
+            self.weak_search(src, end, st, slots, acquired_later)?;
         }
         Ok(total)
+    }
+
+    /// The weak-signal schedule after the block ending at `end` ([`schedule`]), and the
+    /// channels it starts.
+    fn weak_search(
+        &mut self,
+        src: &SampleSource,
+        end: crate::units::SampleIndex,
+        st: &mut State<'_>,
+        slots: &mut Vec<Slot>,
+        acquired_later: &mut Vec<AcqResult>,
+    ) -> Result<(), ReceiverError> {
+        let Some(weak) = self.weak.as_mut() else {
+            return Ok(());
+        };
+        let unhealthy = |p: Prn| st.unhealthy(slots, p);
+        let ctx = schedule::Context {
+            prns: &self.cfg.prns,
+            max_channels: self.cfg.max_channels,
+            doppler_max_hz: self.cfg.acquisition.doppler_max_hz,
+            store: &st.store,
+            last_fix: st.last_raw.as_ref(),
+            assisted: st.assisted,
+            unhealthy: &unhealthy,
+        };
+        let found = weak.after_block(src, end, slots, &ctx)?;
+        for a in &found {
+            st.start_channel(slots, &self.ch_cfg, a)?;
+            acquired_later.push(*a);
+        }
+        weak.started(&found);
+        Ok(())
     }
 
     /// The periodic search after the block ending at `end`, and the channels it starts.

@@ -146,6 +146,8 @@ pub struct RunReport {
     pub no_fix_reason: Option<String>,
     /// What the GNSS/INS coupling did (loose and tight modes).
     pub ins: Option<super::ins::InsReport>,
+    /// What the weak-signal search schedule did (its CPU as `search_cpu_s`).
+    pub weak_search: super::WeakSearchReport,
 }
 
 /// Per-satellite run statistics.
