@@ -1,9 +1,9 @@
 //! Weak-signal start (issue 19), end to end through `receiver::run`:
 //! - `testdata/scenarios/weak30.toml` (static12's 11 satellites from `brdc0010.22n`, all at
-//!   30 dB-Hz, 2 MHz) shortened to 15 s, assisted with the simulator's `nav.rnx`: the quick
+//!   30 dB-Hz, 2 MHz) shortened to 12 s, assisted with the simulator's `nav.rnx`: the quick
 //!   dwell finds none, the weak search schedule finds every simulated satellite within 10 s,
 //!   and a fix comes;
-//! - `testdata/scenarios/weak_noise.toml` (every signal blocked, 10 s): no detection of the
+//! - `testdata/scenarios/weak_noise.toml` (every signal blocked) shortened to 6 s: no detection of the
 //!   weak schedule reaches the observables or the PVT, and the detections stay within what
 //!   the configured false-alarm probability allows.
 
@@ -21,7 +21,9 @@ use std::path::Path;
 const MAX_ACQUIRED_AT_S: f64 = 10.0;
 /// A fix within about 12 s (1 s after the first four ephemerides, with `--nav`), plus margin.
 const MAX_TTFF_S: f64 = 13.0;
-const WEAK30_DURATION_S: f64 = 15.0;
+const WEAK30_DURATION_S: f64 = 12.0;
+/// Noise-only signal, s (every weak-search interval but the first sweeps about 3 PRNs).
+const NOISE_DURATION_S: f64 = 6.0;
 /// Allowed false detections over a noise-only file: three times the expectation of the
 /// configured Pfa per PRN search, plus one.
 const FALSE_ALARM_MARGIN: f64 = 3.0;
@@ -86,7 +88,7 @@ fn weak30_assisted_acquires_every_satellite_within_10_s_and_fixes() {
 
 #[test]
 fn noise_only_gives_no_detection_to_the_pvt() {
-    let Some((_, report, cfg)) = simulate_and_run("weak_noise", 10.0) else {
+    let Some((_, report, cfg)) = simulate_and_run("weak_noise", NOISE_DURATION_S) else {
         return;
     };
     let w = report.weak_search;

@@ -9,9 +9,10 @@
 //!   a narrow Doppler window (`assisted_half_width_hz`) around its Doppler predicted from the
 //!   fix (position, velocity, clock drift; [`crate::pvt::model::predict_range_rate`], the same
 //!   model the solver and the vector loop use);
-//! - before a fix (while fewer than `cold_until_tracked` channels are active, or until the
-//!   first fix of an assisted run): the PRNs without a channel in turn, over the cold Doppler
-//!   range narrowed by the tracked satellites' common clock offset ([`clock_window`]).
+//! - the other PRNs without a channel (no fix, or no orbit for them), in turn, while fewer
+//!   than `cold_until_tracked` channels are active or, in an assisted run, until the first
+//!   fix: over the cold Doppler range narrowed by the tracked satellites' common clock offset
+//!   ([`clock_window`]).
 //!
 //! The budget is a token bucket on a deterministic cost model ([`search_cost_s`], calibrated
 //! on one core), so that a run does not depend on the machine's load; the CPU time the searches
@@ -219,6 +220,7 @@ pub(super) struct WeakSchedule {
     credit_max_s: f64,
     last_end: u64,
     cursor: usize,
+    assisted_cursor: usize,
     /// Weak detections whose channel has not yet reached bit sync or stopped.
     pending: Vec<(Prn, SampleIndex)>,
     pub(super) report: WeakSearchReport,
@@ -262,6 +264,7 @@ impl WeakSchedule {
             credit_max_s: cfg.budget_cpu_s_per_s * 5.0,
             last_end: start.0,
             cursor: 0,
+            assisted_cursor: 0,
             pending: Vec::new(),
             report: WeakSearchReport::default(),
         })
@@ -359,7 +362,7 @@ impl WeakSchedule {
     }
 
     /// The PRN searches of this interval within the budget: assisted windows after a fix,
-    /// else the cold PRNs in turn (see the module doc).
+    /// then the cold PRNs in turn (see the module doc).
     fn requests(
         &mut self,
         ctx: &Context<'_>,
@@ -367,75 +370,72 @@ impl WeakSchedule {
         active: &[Prn],
         end: SampleIndex,
     ) -> Vec<SearchRequest> {
+        let window = |prn: Prn, center_hz: f64, half_width_hz: f64| SearchRequest {
+            prn,
+            doppler: crate::acquisition::DopplerWindow {
+                center_hz,
+                half_width_hz,
+            },
+            code: crate::acquisition::CodeWindow::Full,
+        };
         let mut reqs = Vec::new();
+        // PRNs whose orbit is known at the fix's time: searched (or skipped, below the mask)
+        // by their predicted Doppler.
+        let mut predicted: Vec<Prn> = Vec::new();
         if let Some(fix) = ctx.last_fix {
-            for p in ctx.prns {
-                if active.contains(p) || (ctx.unhealthy)(*p) {
+            let mut assisted = Vec::new();
+            for &p in ctx.prns {
+                if ctx.store.sat_state(p, fix.t).is_some() {
+                    predicted.push(p);
+                }
+                if active.contains(&p) || (ctx.unhealthy)(p) {
                     continue;
                 }
-                if let Some(d) =
-                    predicted_doppler_hz(ctx.store, *p, fix, self.cfg.elevation_mask_deg)
-                {
-                    reqs.push(SearchRequest {
-                        prn: *p,
-                        doppler: crate::acquisition::DopplerWindow {
-                            center_hz: d,
-                            half_width_hz: self.cfg.assisted_half_width_hz,
-                        },
-                        code: crate::acquisition::CodeWindow::Full,
-                    });
+                let mask = self.cfg.elevation_mask_deg;
+                if let Some(d) = predicted_doppler_hz(ctx.store, p, fix, mask) {
+                    assisted.push(window(p, d, self.cfg.assisted_half_width_hz));
                 }
             }
-            // Assisted searches are cheap; rotate them too when the budget is short.
-            let n = reqs.len();
+            // Rotated, so that a short budget still reaches every one in turn.
+            let n = assisted.len();
             if n > 0 {
-                reqs.rotate_left(self.cursor % n);
+                assisted.rotate_left(self.assisted_cursor % n);
             }
-            let mut taken = Vec::new();
-            for r in reqs {
-                let cost = search_cost_s(&self.acq, r.doppler.half_width_hz);
+            let cost = search_cost_s(&self.acq, self.cfg.assisted_half_width_hz);
+            for r in assisted {
                 if self.credit_s <= 0.0 {
                     break;
                 }
                 self.credit_s -= cost;
                 self.report.budget_charged_s += cost;
-                taken.push(r);
+                self.report.prns_assisted += 1;
+                self.assisted_cursor = self.assisted_cursor.wrapping_add(1);
+                reqs.push(r);
             }
-            self.cursor = self.cursor.wrapping_add(taken.len());
-            self.report.prns_searched += taken.len() as u32;
-            self.report.prns_assisted += taken.len() as u32;
-            return taken;
         }
-        let cold = active.len() < self.cfg.cold_until_tracked || ctx.assisted;
-        if !cold {
-            return reqs;
-        }
-        let tracked: Vec<f64> = slots
-            .iter()
-            .filter_map(|s| known_signal(&s.channel, end))
-            .map(|k| k.doppler_hz)
-            .collect();
-        let (center_hz, half_width_hz) = clock_window(&tracked, ctx.doppler_max_hz);
-        let cost = search_cost_s(&self.acq, half_width_hz);
-        let n = ctx.prns.len();
-        let mut scanned = 0;
-        while scanned < n && self.credit_s > 0.0 {
-            let p = ctx.prns[self.cursor % n];
-            self.cursor = (self.cursor + 1) % n;
-            scanned += 1;
-            if active.contains(&p) || (ctx.unhealthy)(p) {
-                continue;
+        let cold =
+            active.len() < self.cfg.cold_until_tracked || (ctx.assisted && ctx.last_fix.is_none());
+        if cold {
+            let tracked: Vec<f64> = slots
+                .iter()
+                .filter_map(|s| known_signal(&s.channel, end))
+                .map(|k| k.doppler_hz)
+                .collect();
+            let (center_hz, half_width_hz) = clock_window(&tracked, ctx.doppler_max_hz);
+            let cost = search_cost_s(&self.acq, half_width_hz);
+            let n = ctx.prns.len();
+            let mut scanned = 0;
+            while scanned < n && self.credit_s > 0.0 {
+                let p = ctx.prns[self.cursor % n];
+                self.cursor = (self.cursor + 1) % n;
+                scanned += 1;
+                if active.contains(&p) || (ctx.unhealthy)(p) || predicted.contains(&p) {
+                    continue;
+                }
+                self.credit_s -= cost;
+                self.report.budget_charged_s += cost;
+                reqs.push(window(p, center_hz, half_width_hz));
             }
-            self.credit_s -= cost;
-            self.report.budget_charged_s += cost;
-            reqs.push(SearchRequest {
-                prn: p,
-                doppler: crate::acquisition::DopplerWindow {
-                    center_hz,
-                    half_width_hz,
-                },
-                code: crate::acquisition::CodeWindow::Full,
-            });
         }
         self.report.prns_searched += reqs.len() as u32;
         reqs
