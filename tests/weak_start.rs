@@ -11,7 +11,7 @@ mod scenario_run;
 
 use gnssrx::io::rinex::nav::read_nav;
 use gnssrx::io::{SampleSource, SourceConfig};
-use gnssrx::receiver::{run, NullSink, ReceiverConfig, RunReport};
+use gnssrx::receiver::{run, NullSink, ReceiverConfig, RunReport, WeakSearchConfig};
 use gnssrx::sim::scenario::Scenario;
 use gnssrx::testkit::shared_testdata;
 use scenario_run::{scenario_file, simulate, tmp};
@@ -39,7 +39,10 @@ fn simulate_and_run(name: &str, duration_s: f64) -> Option<(Scenario, RunReport,
     simulate(&sc, &dir);
     let nav = read_nav(&dir.join("nav.rnx")).unwrap();
     let mut src = SampleSource::open(&SourceConfig::new(dir.join("rx.ci8"))).unwrap();
-    let cfg = ReceiverConfig::new(2190);
+    let cfg = ReceiverConfig {
+        weak: Some(WeakSearchConfig::default()),
+        ..ReceiverConfig::new(2190)
+    };
     let report = run(&mut src, &cfg, Some(&nav), &mut NullSink).unwrap();
     let _ = std::fs::remove_dir_all(Path::new(&dir));
     Some((sc, report, cfg))

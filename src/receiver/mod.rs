@@ -218,7 +218,8 @@ pub struct ReceiverConfig {
     /// The IMU and coupling settings (loose and tight modes; required there).
     pub ins: Option<ins::InsConfig>,
     /// The weak-signal search schedule ([`schedule`]; None: the quick dwell only). Default
-    /// on, with [`WeakSearchConfig::default`].
+    /// None here, so library callers keep their runs unchanged unless they opt in;
+    /// `process` turns it on (`--weak-search on`) with [`WeakSearchConfig::default`].
     pub weak: Option<WeakSearchConfig>,
 }
 
@@ -240,7 +241,7 @@ impl ReceiverConfig {
             pvt: Some(PvtConfig::default()),
             smoothing: Some(HatchConfig::default()),
             ins: None,
-            weak: Some(WeakSearchConfig::default()),
+            weak: None,
         }
     }
 
