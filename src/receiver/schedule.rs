@@ -478,7 +478,8 @@ mod tests {
         let (c, h) = clock_window(&tracked, 10_000.0);
         let (lo, hi) = (c - h, c + h);
         assert!((lo - (7400.0 - 9200.0)).abs() < 1e-9, "lo {lo}");
-        assert!((hi - 10_000.0).abs() < 1e-9, "hi {hi}");
+        assert!((hi - (-1400.0 + 9200.0)).abs() < 1e-9, "hi {hi}");
+        assert!(h < 5000.0, "narrower than the cold range: {h}");
         // Any offset consistent with the tracked Dopplers keeps every new satellite inside.
         for off in [2800.0, 3000.0, 3200.0] {
             for geo in [-4600.0, 0.0, 4600.0] {
