@@ -9,9 +9,10 @@
 //!   a narrow Doppler window (`assisted_half_width_hz`) around its Doppler predicted from the
 //!   fix (position, velocity, clock drift; [`crate::pvt::model::predict_range_rate`], the same
 //!   model the solver and the vector loop use);
-//! - the other PRNs without a channel (no fix, or no orbit for them), in turn, while fewer
-//!   than `cold_until_tracked` channels are active or, in an assisted run, until the first
-//!   fix: over the cold Doppler range narrowed by the tracked satellites' common clock offset
+//! - the other PRNs without a channel (no fix, or no orbit for them), in turn: one full pass
+//!   when fewer than `cold_until_tracked` channels are active, further passes only while
+//!   fewer than four are active or, in an assisted run, until the first fix; over the cold
+//!   Doppler range narrowed by the tracked satellites' common clock offset
 //!   ([`clock_window`]).
 //!
 //! The budget is a token bucket on a deterministic cost model ([`search_cost_s`], calibrated
@@ -54,6 +55,8 @@ pub const MAX_GEOMETRIC_DOPPLER_HZ: f64 = 4600.0;
 /// grid point (the inverse FFT and the accumulation dominate): measured with `acquire
 /// --coherent-ms 10 --noncoherent 10 --alternate-blocks` on 32 PRNs at 2 MHz (10 s of CPU).
 pub const CPU_S_PER_FFT_POINT: f64 = 2.7e-10;
+/// Fewest channels for a fix (position and clock bias).
+const MIN_FIX_CHANNELS: usize = 4;
 /// Transmit time of a GPS signal, roughly, s (for the predicted satellite state).
 const NOMINAL_TRAVEL_S: f64 = 0.075;
 
@@ -68,8 +71,9 @@ pub struct WeakSearchConfig {
     /// CPU budget, s of CPU (one core, [`search_cost_s`]) per s of signal, in (0, 16].
     /// Default 1.0.
     pub budget_cpu_s_per_s: f64,
-    /// Before a fix, the cold weak search runs while fewer channels than this are active
-    /// (and, with an assisting file, until the first fix). Default 8.
+    /// The cold weak search makes one pass over the PRNs without a channel while fewer
+    /// channels than this are active; more passes only while fewer than four are active or,
+    /// with an assisting file, until the first fix. Default 8.
     pub cold_until_tracked: usize,
     /// Half-width of the Doppler window around a predicted Doppler (after a fix), Hz, in
     /// [0, 5000]. Default 300.
@@ -221,6 +225,9 @@ pub(super) struct WeakSchedule {
     last_end: u64,
     cursor: usize,
     assisted_cursor: usize,
+    /// A cold pass over the PRNs is under way; full passes done.
+    in_pass: bool,
+    passes_done: u32,
     /// Weak detections whose channel has not yet reached bit sync or stopped.
     pending: Vec<(Prn, SampleIndex)>,
     pub(super) report: WeakSearchReport,
@@ -265,6 +272,8 @@ impl WeakSchedule {
             last_end: start.0,
             cursor: 0,
             assisted_cursor: 0,
+            in_pass: false,
+            passes_done: 0,
             pending: Vec::new(),
             report: WeakSearchReport::default(),
         })
@@ -413,8 +422,12 @@ impl WeakSchedule {
                 reqs.push(r);
             }
         }
-        let cold =
-            active.len() < self.cfg.cold_until_tracked || (ctx.assisted && ctx.last_fix.is_none());
+        // A first full pass while few channels are active; more passes only while no fix is
+        // possible (fewer than four channels) or, assisted, until the first fix.
+        let cold = self.in_pass
+            || (self.passes_done == 0 && active.len() < self.cfg.cold_until_tracked)
+            || active.len() < MIN_FIX_CHANNELS
+            || (ctx.assisted && ctx.last_fix.is_none());
         if cold {
             let tracked: Vec<f64> = slots
                 .iter()
@@ -429,12 +442,19 @@ impl WeakSchedule {
                 let p = ctx.prns[self.cursor % n];
                 self.cursor = (self.cursor + 1) % n;
                 scanned += 1;
+                self.in_pass = self.cursor != 0;
+                if self.cursor == 0 {
+                    self.passes_done += 1;
+                }
                 if active.contains(&p) || (ctx.unhealthy)(p) || predicted.contains(&p) {
                     continue;
                 }
                 self.credit_s -= cost;
                 self.report.budget_charged_s += cost;
                 reqs.push(window(p, center_hz, half_width_hz));
+                if !self.in_pass {
+                    break;
+                }
             }
         }
         self.report.prns_searched += reqs.len() as u32;
