@@ -132,9 +132,9 @@ pub struct WeakArgs {
     /// Weak search: CPU budget, s of CPU (one core, modelled) per s of signal.
     #[arg(long = "weak-budget", value_name = "S_PER_S", default_value_t = 1.0)]
     pub weak_budget: f64,
-    /// Weak search before a fix: runs while fewer channels than this are active (with --nav,
-    /// until the first fix).
-    #[arg(long = "weak-cold-until", value_name = "N", default_value_t = 8)]
+    /// Weak search: one cold pass over the PRNs without a channel while fewer channels than
+    /// this are active (further passes only below four).
+    #[arg(long = "weak-cold-until", value_name = "N", default_value_t = 4)]
     pub weak_cold_until: usize,
 }
 
@@ -144,7 +144,7 @@ impl Default for WeakArgs {
             weak_search: OnOff::On,
             weak_noncoherent: 10,
             weak_budget: 1.0,
-            weak_cold_until: 8,
+            weak_cold_until: 4,
         }
     }
 }

@@ -9,17 +9,19 @@
 //! ([`ScreenedOut`]), [`ProtectionLevels`] (m) and the validity of a fix ([`Integrity`]).
 //! Units: metres, seconds, dB-Hz.
 //!
-//! **C/N0 floor** ([`DEFAULT_CN0_FLOOR_DBHZ`], 32 dB-Hz). The thermal code noise of the
+//! **C/N0 floor** ([`DEFAULT_CN0_FLOOR_DBHZ`], 27 dB-Hz). The thermal code noise of the
 //! receiver's narrow DLL (non-coherent early-minus-late power, noise bandwidth B = 0.5 Hz,
 //! early-late spacing d = 0.4 chip, coherent integration T = 10 ms; Kaplan & Hegarty 3rd ed.
 //! eq. 8.69: sigma^2 = B d / (2 C/N0) (1 + 2 / (T C/N0 (2 - d))) chip^2, see
-//! [`dll_code_sigma_m`]) is 0.52 m at 45 dB-Hz, 2.3 m at 32 dB-Hz, 3.3 m at 29, 6.2 m at 25.
-//! The solver's error model (which sets the weights, the RAIM threshold and the protection
-//! levels) gives a satellite at zenith sigma = 2.5 m, without a C/N0 term. Below the C/N0
-//! where the DLL noise alone reaches that sigma (32 dB-Hz) a measurement is noisier than its
-//! weight says, and the protection level computed from those weights would no longer bound its
-//! error: it is excluded. `--cn0-floor` changes it (a measurement without C/N0, as in a RINEX
-//! file with no S1C, is kept).
+//! [`dll_code_sigma_m`]) is 0.52 m at 45 dB-Hz, 2.3 m at 32 dB-Hz, 4.6 m at 27, 6.2 m at 25.
+//! The protection levels take each satellite's sigma from that noise at its own C/N0, so a
+//! weak satellite raises the protection level rather than hiding in it, and the floor only has
+//! to keep out what a false lock on noise looks like: on a noise-only signal (32 PRNs x 60 s,
+//! 0.53 channel-hours, `tests/integrity.rs`) the falsely locked channels reported at most 26.2
+//! dB-Hz. 27 dB-Hz is also where the weak-signal start is meant to use satellites. (A floor at
+//! 32 dB-Hz, where the DLL noise reaches the error model's zenith sigma, ended every fix of a
+//! 30 dB-Hz file that gives 3.6 m fixes without it.) `--cn0-floor` changes it (a measurement
+//! without C/N0, as in a RINEX file with no S1C, is kept).
 //!
 //! **Prediction check.** Each satellite's pseudorange is predicted from its previous accepted
 //! one and the range rate -lambda * Doppler (trapezoid of the two epochs' Dopplers, exact for
@@ -67,7 +69,7 @@ pub const DEFAULT_ALERT_LIMIT_M: f64 = 50.0;
 /// Default probability of a missed detection for the protection levels.
 pub const DEFAULT_P_MISSED_DETECTION: f64 = 1e-3;
 /// Default C/N0 floor, dB-Hz (see the module doc for the derivation).
-pub const DEFAULT_CN0_FLOOR_DBHZ: f64 = 32.0;
+pub const DEFAULT_CN0_FLOOR_DBHZ: f64 = 27.0;
 /// Default gate of the prediction check, m.
 pub const DEFAULT_PREDICTION_GATE_M: f64 = 30.0;
 /// Longest gap over which a pseudorange is predicted, s (longer: re-seeded).
@@ -86,10 +88,15 @@ pub const FLOOR_DLL_COHERENT_S: f64 = 0.01;
 /// Hegarty 3rd ed. eq. 8.69) at `cn0_dbhz` with noise bandwidth `bn_hz`, early-late spacing
 /// `spacing_chips` and coherent integration `t_s`.
 pub fn dll_code_sigma_m(cn0_dbhz: f64, bn_hz: f64, spacing_chips: f64, t_s: f64) -> f64 {
-    let c = 10f64.powf(cn0_dbhz / 10.0);
-    let d = spacing_chips;
-    let var_chips = bn_hz * d / (2.0 * c) * (1.0 + 2.0 / (t_s * c * (2.0 - d)));
-    var_chips.sqrt() * SPEED_OF_LIGHT_M_S / CA_CHIP_RATE_HZ
+    let loop_settings = crate::tracking::LoopSettings {
+        pll_bn_hz: 0.0,
+        fll_bn_hz: 0.0,
+        dll_bn_hz: bn_hz,
+        early_offset_chips: spacing_chips / 2.0,
+        coherent_ms: (t_s * 1e3).round().max(1.0) as u32,
+    };
+    let n = crate::tracking::CodeTrackingNoise::at(cn0_dbhz, &loop_settings);
+    n.var_chips2.sqrt() * SPEED_OF_LIGHT_M_S / CA_CHIP_RATE_HZ
 }
 
 /// The measurement sigma of the protection levels, m: the thermal code noise of the narrow DLL
@@ -516,6 +523,9 @@ mod tests {
             )
         };
         assert!((s(45.0) - 0.52).abs() < 0.02, "{}", s(45.0));
-        assert!((s(DEFAULT_CN0_FLOOR_DBHZ) - 2.4).abs() < 0.2, "{}", s(32.0));
+        assert!((s(32.0) - 2.3).abs() < 0.1, "{}", s(32.0));
+        assert!((s(DEFAULT_CN0_FLOOR_DBHZ) - 4.6).abs() < 0.1, "{}", s(27.0));
+        // Above the highest C/N0 a false lock on noise reported (tests/integrity.rs).
+        assert!(DEFAULT_CN0_FLOOR_DBHZ > 26.2);
     }
 }

@@ -659,7 +659,6 @@ impl Pass<'_> {
             doppler_max_hz: self.cfg.acquisition.doppler_max_hz,
             store: &st.store,
             last_fix: st.last_raw.as_ref(),
-            assisted: st.assisted,
             unhealthy: &unhealthy,
         };
         let found = weak.after_block(src, end, slots, &ctx)?;

@@ -10,8 +10,10 @@
 //!   fix (position, velocity, clock drift; [`crate::pvt::model::predict_range_rate`], the same
 //!   model the solver and the vector loop use);
 //! - the other PRNs without a channel (no fix, or no orbit for them), in turn: one full pass
-//!   when fewer than `cold_until_tracked` channels are active, further passes only while
-//!   fewer than four are active or, in an assisted run, until the first fix; over the cold
+//!   when fewer than `cold_until_tracked` channels are active (default four: with four a fix
+//!   comes and the assisted searches take over, and a cold pass over 25 PRNs costs some 14 s
+//!   of CPU, six times the whole receiver on a 40 s file), further passes only while fewer
+//!   than four are active; over the cold
 //!   Doppler range narrowed by the tracked satellites' common clock offset
 //!   ([`clock_window`]).
 //!
@@ -72,8 +74,8 @@ pub struct WeakSearchConfig {
     /// Default 1.0.
     pub budget_cpu_s_per_s: f64,
     /// The cold weak search makes one pass over the PRNs without a channel while fewer
-    /// channels than this are active; more passes only while fewer than four are active or,
-    /// with an assisting file, until the first fix. Default 8.
+    /// channels than this are active; more passes only while fewer than four are active.
+    /// Default 4.
     pub cold_until_tracked: usize,
     /// Half-width of the Doppler window around a predicted Doppler (after a fix), Hz, in
     /// [0, 5000]. Default 300.
@@ -93,7 +95,7 @@ impl Default for WeakSearchConfig {
             },
             interval_ms: 1000,
             budget_cpu_s_per_s: 1.0,
-            cold_until_tracked: 8,
+            cold_until_tracked: MIN_FIX_CHANNELS,
             assisted_half_width_hz: 300.0,
             elevation_mask_deg: 5.0,
         }
@@ -240,7 +242,6 @@ pub(super) struct Context<'a> {
     pub(super) doppler_max_hz: f64,
     pub(super) store: &'a EphemerisStore,
     pub(super) last_fix: Option<&'a PvtSolution>,
-    pub(super) assisted: bool,
     /// Whether `prn` is known to be unhealthy.
     pub(super) unhealthy: &'a dyn Fn(Prn) -> bool,
 }
@@ -423,11 +424,10 @@ impl WeakSchedule {
             }
         }
         // A first full pass while few channels are active; more passes only while no fix is
-        // possible (fewer than four channels) or, assisted, until the first fix.
+        // possible (fewer than four channels).
         let cold = self.in_pass
             || (self.passes_done == 0 && active.len() < self.cfg.cold_until_tracked)
-            || active.len() < MIN_FIX_CHANNELS
-            || (ctx.assisted && ctx.last_fix.is_none());
+            || active.len() < MIN_FIX_CHANNELS;
         if cold {
             let tracked: Vec<f64> = slots
                 .iter()
