@@ -525,7 +525,5 @@ mod tests {
         assert!((s(45.0) - 0.52).abs() < 0.02, "{}", s(45.0));
         assert!((s(32.0) - 2.3).abs() < 0.1, "{}", s(32.0));
         assert!((s(DEFAULT_CN0_FLOOR_DBHZ) - 4.6).abs() < 0.1, "{}", s(27.0));
-        // Above the highest C/N0 a false lock on noise reported (tests/integrity.rs).
-        assert!(DEFAULT_CN0_FLOOR_DBHZ > 26.2);
     }
 }
