@@ -13,7 +13,7 @@
 //! receiver's narrow DLL (non-coherent early-minus-late power, noise bandwidth B = 0.5 Hz,
 //! early-late spacing d = 0.4 chip, coherent integration T = 10 ms; Kaplan & Hegarty 3rd ed.
 //! eq. 8.69: sigma^2 = B d / (2 C/N0) (1 + 2 / (T C/N0 (2 - d))) chip^2, see
-//! [`dll_code_sigma_m`]) is 0.52 m at 45 dB-Hz, 2.3 m at 32 dB-Hz, 4.6 m at 27, 6.2 m at 25.
+//! [`dll_code_sigma_m`]) is 0.52 m at 45 dB-Hz, 2.4 m at 32 dB-Hz, 4.6 m at 27, 6.2 m at 25.
 //! The protection levels take each satellite's sigma from that noise at its own C/N0, so a
 //! weak satellite raises the protection level rather than hiding in it, and the floor only has
 //! to keep out what a false lock on noise looks like: on a noise-only signal (32 PRNs x 60 s,
@@ -523,7 +523,11 @@ mod tests {
             )
         };
         assert!((s(45.0) - 0.52).abs() < 0.02, "{}", s(45.0));
-        assert!((s(32.0) - 2.3).abs() < 0.1, "{}", s(32.0));
-        assert!((s(DEFAULT_CN0_FLOOR_DBHZ) - 4.6).abs() < 0.1, "{}", s(27.0));
+        assert!((s(32.0) - 2.42).abs() < 0.01, "{}", s(32.0));
+        assert!(
+            (s(DEFAULT_CN0_FLOOR_DBHZ) - 4.63).abs() < 0.01,
+            "{}",
+            s(27.0)
+        );
     }
 }
