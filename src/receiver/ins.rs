@@ -26,15 +26,19 @@
 //! exceeds [`AlignConfig::min_gnss_speed_m_s`]. A receiver moving at the first fix is aligned
 //! in motion ([`align::in_motion`], TRIAD) over [`MOTION_WINDOW_S`]: the accelerometers' mean
 //! specific force against the one the GNSS velocity change gives, and the velocity along the
-//! body x axis (a given heading instead keeps roll = pitch = 0 at [`UNLEVELLED_SIGMA_RAD`]). A static receiver with no heading starts with yaw 0 at
-//! a 1-sigma of [`UNKNOWN_YAW_SIGMA_RAD`] and is re-initialised with the GNSS-velocity heading
-//! once moving.
+//! body x axis (a given heading instead keeps roll = pitch = 0 at [`UNLEVELLED_SIGMA_RAD`]).
+//! A static receiver with no heading starts with yaw 0 at a 1-sigma of
+//! [`UNKNOWN_YAW_SIGMA_RAD`] and is re-initialised with the GNSS-velocity heading once moving.
 //!
 //! Measurement noise: pseudoranges carry the code loop's thermal noise (Kaplan eq. 8.46 at each
 //! satellite's C/N0), weighed as white noise at the observation interval although the loop's
 //! error is correlated over `1 / (4 Bn)` ([`CodeTrackingNoise::white_equivalent`]); a loose fix
 //! carries the solver's least-squares covariance of that noise. Taking 10 Hz pseudoranges from
-//! a 0.5 Hz DLL as independent made the filter ten times overconfident.
+//! a 0.5 Hz DLL as independent made the filter ten times overconfident. The observables'
+//! Doppler is the endpoint slope of a quadratic through the carrier phase of the last
+//! [`DOPPLER_FIT_EPOCHS`] epochs; under jerk it is off by about `0.0078 s^2 x j` (0.77 m/s at
+//! 10 g/s), which the driver computes from the INS acceleration and removes from each range
+//! rate (tight) and from the fix's velocity (loose).
 //!
 //! Clock steps: the observables step their time tag in whole milliseconds toward GPS time;
 //! a step shifts every pseudorange by the same multiple of c * 1 ms, which the tight update
