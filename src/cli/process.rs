@@ -34,6 +34,7 @@ use crate::observables::ObservationEpoch;
 use crate::pvt::stats::{accuracy, from_enu_errors, AccuracyStats, StatsReference};
 use crate::pvt::{HatchConfig, PvtConfig, PvtSolution, TropoModel};
 use crate::receiver::ins::{InsConfig, InsNavRecord, InsReport};
+use crate::receiver::report::process_cpu_s;
 use crate::receiver::{
     Mode, ReceiverConfig, ReceiverSink, RunReport, SatStatus, SolutionKind, WeakSearchConfig,
 };
@@ -307,17 +308,6 @@ pub fn rinex_creation_date() -> String {
         c.minute,
         c.second.floor() as u32
     )
-}
-
-/// CPU time of this process so far, s (Linux `/proc/self/stat`; None elsewhere).
-pub fn process_cpu_s() -> Option<f64> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let utime: f64 = f.get(11)?.parse().ok()?;
-    let stime: f64 = f.get(12)?.parse().ok()?;
-    // USER_HZ is 100 on every Linux ABI in use.
-    Some((utime + stime) / 100.0)
 }
 
 /// A series thinned to at most `cap` items: every `stride`-th item is kept; when the series

@@ -224,3 +224,14 @@ impl SatStats {
         }
     }
 }
+
+/// CPU time of this process so far, s (Linux `/proc/self/stat`; None elsewhere).
+pub fn process_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    let rest = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    // USER_HZ is 100 on every Linux ABI in use.
+    Some((utime + stime) / 100.0)
+}

@@ -34,13 +34,11 @@
 //! receiver", ION GPS 2001 (alternate blocks for data-bit transitions); van Diggelen,
 //! "A-GPS" (2009), ch. 3 (Doppler windows from predicted satellite states).
 
-use super::images::SignalAt;
-use super::search::{known_signal, reject_images};
+use super::report::process_cpu_s;
+use super::search::{known_signal, known_signals, reject_images};
 use super::slot::Slot;
 use super::ReceiverError;
-use crate::acquisition::{
-    AcqConfig, AcqResult, Acquirer, BitTransitionMode, KnownSignal, SearchRequest,
-};
+use crate::acquisition::{AcqConfig, AcqResult, Acquirer, BitTransitionMode, SearchRequest};
 use crate::io::SampleSource;
 use crate::navdata::{EphemerisStore, OrbitSource};
 use crate::pvt::{model, PvtSolution};
@@ -200,20 +198,6 @@ pub fn search_cost_s(acq: &Acquirer, half_width_hz: f64) -> f64 {
     points * sets * cfg.noncoherent as f64 * n * n.log2() * CPU_S_PER_FFT_POINT
 }
 
-/// CPU time of this process so far, s (Linux `/proc/self/stat`; 0 elsewhere).
-fn process_cpu_s() -> f64 {
-    let read = || -> Option<f64> {
-        let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-        let rest = stat.rsplit_once(')')?.1;
-        let f: Vec<&str> = rest.split_whitespace().collect();
-        let utime: f64 = f.get(11)?.parse().ok()?;
-        let stime: f64 = f.get(12)?.parse().ok()?;
-        // USER_HZ is 100 on every Linux ABI in use.
-        Some((utime + stime) / 100.0)
-    };
-    read().unwrap_or(0.0)
-}
-
 /// The schedule's state over a run.
 pub(super) struct WeakSchedule {
     cfg: WeakSearchConfig,
@@ -318,21 +302,10 @@ impl WeakSchedule {
         if src.try_read_at(end, &mut self.head)? < self.head.len() {
             return Ok(Vec::new());
         }
-        let known: Vec<KnownSignal> = slots
-            .iter()
-            .filter_map(|s| known_signal(&s.channel, end))
-            .collect();
-        let tracked: Vec<SignalAt> = known
-            .iter()
-            .map(|k| SignalAt {
-                prn: k.prn,
-                code_offset_samples: k.code_offset_samples,
-                doppler_hz: k.doppler_hz,
-            })
-            .collect();
-        let cpu0 = process_cpu_s();
+        let (known, tracked) = known_signals(slots, end);
+        let cpu0 = process_cpu_s().unwrap_or(0.0);
         let outcomes = self.acq.search_with_known(&self.head, end, &reqs, &known)?;
-        self.report.search_cpu_s += process_cpu_s() - cpu0;
+        self.report.search_cpu_s += process_cpu_s().unwrap_or(0.0) - cpu0;
         self.report.searches += 1;
         let detections: Vec<AcqResult> =
             outcomes.iter().filter_map(|o| o.found()).copied().collect();

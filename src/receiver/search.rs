@@ -19,6 +19,24 @@ use crate::tracking::{ChannelState, TrackingChannel};
 use crate::units::SampleIndex;
 use num_complex::Complex32;
 
+/// The tracked channels' signals at sample `at`: for cancellation from a verification dwell,
+/// and as positions for the image test.
+pub(super) fn known_signals(slots: &[Slot], at: SampleIndex) -> (Vec<KnownSignal>, Vec<SignalAt>) {
+    let known: Vec<KnownSignal> = slots
+        .iter()
+        .filter_map(|s| known_signal(&s.channel, at))
+        .collect();
+    let tracked = known
+        .iter()
+        .map(|k| SignalAt {
+            prn: k.prn,
+            code_offset_samples: k.code_offset_samples,
+            doppler_hz: k.doppler_hz,
+        })
+        .collect();
+    (known, tracked)
+}
+
 /// A locked channel's signal at sample `at`, for the acquisition to cancel: the code offset
 /// (samples from `at` to the next code start, [`AcqResult::code_offset_samples`] convention)
 /// from the code NCO's phase and the commanded code rate, and the commanded carrier frequency
@@ -102,18 +120,7 @@ pub(super) fn periodic_search(
     }
     // The tracked satellites' signals are cancelled from the verification dwell, so that their
     // cross-correlations cannot pass for the PRNs searched.
-    let known: Vec<KnownSignal> = slots
-        .iter()
-        .filter_map(|s| known_signal(&s.channel, at))
-        .collect();
-    let tracked: Vec<SignalAt> = known
-        .iter()
-        .map(|k| SignalAt {
-            prn: k.prn,
-            code_offset_samples: k.code_offset_samples,
-            doppler_hz: k.doppler_hz,
-        })
-        .collect();
+    let (known, tracked) = known_signals(slots, at);
     let reqs: Vec<SearchRequest> = prns
         .iter()
         .map(|&p| SearchRequest::cold(p, cfg.acquisition.doppler_max_hz))
